@@ -1,0 +1,126 @@
+"""Command line: ``psph run | check | scenes | bench | plot``.
+
+Every failure ends with exit status 1 and one line on stderr naming the cause.
+"""
+import argparse
+import os
+import shutil
+import sys
+from pathlib import Path
+
+from . import __version__
+from . import scene as scenes
+from .scene import SceneError
+
+
+def _threads_for(scene, ranks):
+    """Numba threads per rank: the scene's, else cores // ranks (at least 1)."""
+    cores = os.cpu_count() or 1
+    n = scene["numerics"]["threads"] or max(1, cores // ranks)
+    return n, n * ranks > cores
+
+
+def _describe(sim, scene, ranks, threads):
+    nf = sim.reducer.sum(len(sim.x))
+    ng = len(sim.ghosts["x"])
+    t_end = scene["time"]["t_end"]
+    dt0 = sim.cfl * sim.h / sim.c0
+    return {
+        "fluid particles": nf, "ghost particles": ng, "dx (m)": sim.dx, "h (m)": sim.h,
+        "c0 (m/s)": round(sim.c0, 4), "dt estimate (s)": f"{dt0:.4g}",
+        "steps estimate": int(t_end / dt0) + 1, "diffusion": scene["numerics"]["diffusion"],
+        "gauge points": len(sim.gauges.x), "ranks": ranks, "threads per rank": threads,
+        "ranks advice": f"about {max(1, nf // 20000)} rank(s) of >= 20k particles each",
+    }
+
+
+def cmd_check(args):
+    from .simulation import Simulation
+    path, scene = scenes.load(args.scene, args.set or [])
+    sim = Simulation(scene)
+    threads, _ = _threads_for(scene, sim.reducer.size)
+    if sim.reducer.rank == 0:
+        print(f"scene {path}: valid")
+        for k, v in _describe(sim, scene, sim.reducer.size, threads).items():
+            print(f"  {k:18s} {v}")
+    return 0
+
+
+def cmd_scenes(args):
+    if args.copy:
+        src = scenes.scene_path(args.copy)
+        dest = Path(args.to or f"{args.copy}.toml")
+        shutil.copyfile(src, dest)
+        print(f"copied {src} -> {dest}")
+        return 0
+    for name in scenes.shipped_scenes():
+        text = Path(scenes.scene_path(name)).read_text().splitlines()
+        first = next((ln[1:].strip() for ln in text if ln.startswith("#")), "")
+        print(f"{name:28s} {first}")
+    return 0
+
+
+def cmd_run(args):
+    from .runner import run_scene
+    return run_scene(args.scene, out=args.out, overrides=args.set or [],
+                     restart=getattr(args, "restart", None))
+
+
+def cmd_bench(args):
+    from .bench import main as bench_main
+    return bench_main(args)
+
+
+def cmd_plot(args):
+    from .plots import plot_run
+    for f in plot_run(args.dir):
+        print(f)
+    return 0
+
+
+def build_parser():
+    ap = argparse.ArgumentParser(prog="psph", description="SPH numerical wave flume")
+    ap.add_argument("--version", action="version", version=f"psph {__version__}")
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    r = sub.add_parser("run", help="run a scene (a shipped name or a TOML path)")
+    r.add_argument("scene")
+    r.add_argument("--out", help="output directory (overrides output.dir)")
+    r.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE",
+                   help="override a scene value (repeatable)")
+    r.set_defaults(func=cmd_run)
+    c = sub.add_parser("check", help="validate a scene and print what would run")
+    c.add_argument("scene")
+    c.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE")
+    c.set_defaults(func=cmd_check)
+    s = sub.add_parser("scenes", help="list shipped scenes, or copy one out")
+    s.add_argument("--copy", metavar="NAME", help="copy a shipped scene to the current directory")
+    s.add_argument("--to", metavar="PATH", help="destination of --copy")
+    s.set_defaults(func=cmd_scenes)
+    b = sub.add_parser("bench", help="performance benchmark")
+    b.add_argument("--sizes", default="40000,160000",
+                   help="comma-separated fluid particle counts (default 40000,160000)")
+    b.add_argument("--steps", type=int, default=5, help="RK4 steps timed per repeat")
+    b.add_argument("--repeats", type=int, default=5, help="repeats (the median is reported)")
+    b.add_argument("--diffusion", default="MO", help="formulations to time, comma-separated, or 'all'")
+    b.add_argument("--json", help="also write the figures to this JSON file")
+    b.set_defaults(func=cmd_bench)
+    p = sub.add_parser("plot", help="figures of a run directory")
+    p.add_argument("dir")
+    p.set_defaults(func=cmd_plot)
+    return ap
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except SceneError as exc:
+        print(f"psph: scene error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("psph: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

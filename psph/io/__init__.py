@@ -1,0 +1,1 @@
+"""Output files: summary.json, gauges.csv (h5py/XDMF later)."""

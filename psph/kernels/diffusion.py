@@ -1,0 +1,153 @@
+"""Density-diffusion terms D_i of the continuity equation (MODEL.md section 3, eqs. 9-18).
+
+All formulations are evaluated once per RK4 step from the state at its start and frozen over
+the four stages (eq. 6).  The sign follows MODEL.md: psi_ij uses r_ji, which makes the first
+part a Laplacian and makes the renormalised form vanish on linear density fields.
+
+Formulation codes (see :data:`FORMULATIONS`):
+
+* ``MORRIS`` (MO, AN and HY share it, they differ only in beta):
+  D_i = delta h c0 sum_j psi_ij . grad_i W_ij V_j,
+  psi_ij = 2 (rho_j - rho_i) r_ji / |r_ij|^2 - (beta_i G_i + beta_j G_j),
+  with G the renormalised density gradient (eq. 16).
+* ``GR`` (Groenenboom and Cartwright, eq. 9):
+  D_i = 2 delta_GR dt sum_j (p_j - p_i) r_ji . grad_i W_ij / |r_ij|^2 V_j.
+* ``FE`` (Ferrari et al. 2009, Rusanov-type flux with the pair sound speed c_ij = c0 for the
+  linear state equation):
+  D_i = delta_FE c0 sum_j (rho_j - rho_i) r_ji . grad_i W_ij / |r_ij| V_j,
+  Ferrari's form has no tunable coefficient (delta_FE = 1); psph exposes it as the scene key
+  ``numerics.delta_fe`` (default 1) and does not tie it to ``numerics.delta``.
+"""
+import math
+
+from numba import njit, prange
+
+from .kernel import SUPPORT, kernel_constant
+from .neighbours import row_range
+
+NONE = 0
+MORRIS = 1
+GR = 2
+FE = 3
+
+#: Scene name -> kernel code.
+FORMULATIONS = {"none": NONE, "MO": MORRIS, "AN": MORRIS, "HY": MORRIS, "GR": GR, "FE": FE}
+
+#: det(B_i) below which the renormalisation matrix is treated as singular (B = I for a full
+#: support; about 0.25 on a flat free surface; isolated or splashing particles fall below).
+L_DET_MIN = 0.05
+
+
+@njit(parallel=True, cache=True, fastmath=True)
+def renormalised_gradient(sx, sz, srho, sV, sbeta, scell, ncx, cell_start, h, gx_out, gz_out,
+                          ill):
+    """Renormalised density gradient <grad rho>^L at every sorted source with beta > 0 (eq. 16).
+
+    G_i = L_i sum_j (rho_j - rho_i) grad_i W_ij V_j,   L_i = [sum_j r_ji (x) grad_i W_ij V_j]^-1.
+
+    Where det(B_i) < :data:`L_DET_MIN` (too few neighbours to define a gradient, e.g. a
+    detached droplet) G_i is set to zero and ``ill[k] = 1``: the pair then falls back to the
+    plain Laplacian (the MO form), which is diffusive and needs no gradient.  Sources with
+    beta = 0 get G = 0 without any work, so MO scenes never pay for it.
+    """
+    ns = sx.shape[0]
+    ncz = (cell_start.shape[0] - 1) // ncx
+    h2 = h * h
+    r2max = (SUPPORT * h) ** 2
+    C = kernel_constant(h)
+    for k in prange(ns):
+        gx_out[k] = 0.0
+        gz_out[k] = 0.0
+        ill[k] = 0
+        if sbeta[k] <= 0.0:
+            continue
+        xk = sx[k]
+        zk = sz[k]
+        rk = srho[k]
+        c = scell[k]
+        cz = c // ncx
+        cx = c - cz * ncx
+        b11 = 0.0
+        b12 = 0.0
+        b21 = 0.0
+        b22 = 0.0
+        g1 = 0.0
+        g2 = 0.0
+        for dzc in range(-1, 2):
+            lo, hi = row_range(cx, cz + dzc, ncx, ncz, cell_start)
+            for j in range(lo, hi):
+                rx = xk - sx[j]
+                rz = zk - sz[j]
+                r2 = rx * rx + rz * rz
+                if r2 >= r2max or r2 == 0.0:
+                    continue
+                FV = -2.0 * C * math.exp(-r2 / h2) / h2 * sV[j]
+                # r_ji (x) grad_i W: r_ji = -r_ij, grad_i W = F r_ij
+                b11 -= rx * rx * FV
+                b12 -= rx * rz * FV
+                b21 -= rz * rx * FV
+                b22 -= rz * rz * FV
+                drj = srho[j] - rk
+                g1 += drj * FV * rx
+                g2 += drj * FV * rz
+        det = b11 * b22 - b12 * b21
+        if det < L_DET_MIN:
+            ill[k] = 1
+            continue
+        # L = B^-1 applied to the raw gradient
+        gx_out[k] = (b22 * g1 - b12 * g2) / det
+        gz_out[k] = (-b21 * g1 + b11 * g2) / det
+
+
+@njit(parallel=True, cache=True, fastmath=True)
+def diffusion_rate(x, z, rho, p, beta, cell_of, sx, sz, srho, sp, sV, sbeta, sgx, sgz,
+                   gxi, gzi, ncx, cell_start, h, c0, coef, mode, D):
+    """Frozen diffusive term D_i for every fluid particle (writes ``D``).
+
+    Parameters
+    ----------
+    gxi, gzi : float64[nf]
+        Renormalised gradient of each fluid particle (zero where unused).
+    coef : float
+        ``delta h c0`` for MORRIS, ``2 delta_GR dt`` for GR, ``delta_FE c0`` for FE.
+    mode : int
+        One of NONE, MORRIS, GR, FE.
+    """
+    nf = x.shape[0]
+    ncz = (cell_start.shape[0] - 1) // ncx
+    h2 = h * h
+    r2max = (SUPPORT * h) ** 2
+    C = kernel_constant(h)
+    for i in prange(nf):
+        if mode == NONE:
+            D[i] = 0.0
+            continue
+        xi = x[i]
+        zi = z[i]
+        ri = rho[i]
+        pi_ = p[i]
+        bgx = beta[i] * gxi[i]
+        bgz = beta[i] * gzi[i]
+        ci = cell_of[i]
+        cz = ci // ncx
+        cx = ci - cz * ncx
+        s = 0.0
+        for dzc in range(-1, 2):
+            lo, hi = row_range(cx, cz + dzc, ncx, ncz, cell_start)
+            for j in range(lo, hi):
+                rx = xi - sx[j]
+                rz = zi - sz[j]
+                r2 = rx * rx + rz * rz
+                if r2 >= r2max or r2 == 0.0:
+                    continue
+                FV = -2.0 * C * math.exp(-r2 / h2) / h2 * sV[j]
+                if mode == MORRIS:
+                    # psi . grad W = -2 (rho_j - rho_i) F - (bG_i + bG_j) . r_ij F
+                    bsx = bgx + sbeta[j] * sgx[j]
+                    bsz = bgz + sbeta[j] * sgz[j]
+                    s += -(2.0 * (srho[j] - ri) + bsx * rx + bsz * rz) * FV
+                elif mode == GR:
+                    s += -(sp[j] - pi_) * FV
+                else:
+                    s += -(srho[j] - ri) * FV * math.sqrt(r2)
+        D[i] = coef * s

@@ -1,0 +1,151 @@
+"""First-order moving-least-squares interpolation of fluid values at arbitrary points.
+
+Used for the ghost particles' interpolation nodes (MODEL.md section 5) and for pressure gauges
+(section 6).  At a point x0 with fluid neighbours j inside 3h, with P_j = [1, x_j - x0, z_j - z0]:
+
+    M = sum_j W_j V_j P_j P_j^T,     f(x0) = e_1^T M^-1 sum_j W_j V_j P_j f_j
+                                          = sum_j (M^-1 e_1) . P_j W_j V_j f_j
+
+(Belytschko et al. 1998), which reproduces constant and linear fields exactly.
+
+Fallbacks, in order, when M is ill-conditioned (too few or collinear neighbours: a node above
+the free surface, in a corner, behind a droplet):
+
+* ``MLS_LINEAR`` (0): reciprocal 1-norm condition estimate of the scaled M >= ``RCOND_MIN``;
+* ``MLS_SHEPARD`` (1): zeroth order, f = sum W V f / sum W V, when the sum of weights
+  sum W V >= ``SHEPARD_MIN`` (a few per cent of a full support);
+* ``MLS_EMPTY`` (2): no usable neighbours; the value is 0 (pressure zero, fluid at rest).
+"""
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from .kernel import SUPPORT, kernel_constant
+from .neighbours import cell_coords, row_range
+
+MLS_LINEAR = 0
+MLS_SHEPARD = 1
+MLS_EMPTY = 2
+
+#: Smallest reciprocal condition number of the h-scaled moment matrix accepted for linear MLS.
+RCOND_MIN = 1e-3
+#: Smallest Shepard sum sum_j W_j V_j (dimensionless; about 1 for a full support).
+SHEPARD_MIN = 0.02
+
+
+@njit(cache=True)
+def _inv3_sym(a, b, c, d, e, f):
+    """Inverse of the symmetric 3x3 matrix [[a,b,c],[b,d,e],[c,e,f]] and its determinant.
+
+    Returns the six distinct entries of the inverse followed by the determinant.
+    """
+    A = d * f - e * e
+    B = -(b * f - c * e)
+    Cc = b * e - c * d
+    det = a * A + b * B + c * Cc
+    if det == 0.0:
+        return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    D = a * f - c * c
+    E = -(a * e - b * c)
+    F = a * d - b * b
+    inv = 1.0 / det
+    return A * inv, B * inv, Cc * inv, D * inv, E * inv, F * inv, det
+
+
+@njit(parallel=True, cache=True, fastmath=True)
+def mls_interpolate(qx, qz, sx, sz, sV, skind, fields, xmin, zmin, cell, ncx, cell_start, h,
+                    out, status):
+    """Interpolate ``fields`` (float64[nfield, ns], sorted-source order) at the query points.
+
+    Only sources with ``skind == 0`` (fluid, including halo fluid) contribute.
+
+    Parameters
+    ----------
+    qx, qz : float64[nq]
+        Query points.
+    out : float64[nfield, nq]
+        Interpolated values (output).
+    status : int64[nq]
+        MLS_LINEAR, MLS_SHEPARD or MLS_EMPTY per point (output).
+    """
+    nq = qx.shape[0]
+    nfield = fields.shape[0]
+    ncz = (cell_start.shape[0] - 1) // ncx
+    h2 = h * h
+    r2max = (SUPPORT * h) ** 2
+    C = kernel_constant(h)
+    for q in prange(nq):
+        x0 = qx[q]
+        z0 = qz[q]
+        cx, cz = cell_coords(x0, z0, xmin, zmin, cell, ncx, ncz)
+        # moments in units scaled by h so the condition estimate is dimensionless
+        m00 = 0.0
+        m01 = 0.0
+        m02 = 0.0
+        m11 = 0.0
+        m12 = 0.0
+        m22 = 0.0
+        for dzc in range(-1, 2):
+            lo, hi = row_range(cx, cz + dzc, ncx, ncz, cell_start)
+            for j in range(lo, hi):
+                if skind[j] != 0:
+                    continue
+                rx = sx[j] - x0
+                rz = sz[j] - z0
+                r2 = rx * rx + rz * rz
+                if r2 >= r2max:
+                    continue
+                wv = C * math.exp(-r2 / h2) * sV[j]
+                px = rx / h
+                pz = rz / h
+                m00 += wv
+                m01 += wv * px
+                m02 += wv * pz
+                m11 += wv * px * px
+                m12 += wv * px * pz
+                m22 += wv * pz * pz
+        i00, i01, i02, i11, i12, i22, det = _inv3_sym(m00, m01, m02, m11, m12, m22)
+        # 1-norm condition estimate: ||M||_1 ||M^-1||_1
+        n1 = max(abs(m00) + abs(m01) + abs(m02), abs(m01) + abs(m11) + abs(m12),
+                 abs(m02) + abs(m12) + abs(m22))
+        ni = max(abs(i00) + abs(i01) + abs(i02), abs(i01) + abs(i11) + abs(i12),
+                 abs(i02) + abs(i12) + abs(i22))
+        if det != 0.0 and n1 * ni > 0.0 and 1.0 / (n1 * ni) >= RCOND_MIN:
+            st = MLS_LINEAR
+            a0 = i00
+            a1 = i01
+            a2 = i02
+        elif m00 >= SHEPARD_MIN:
+            st = MLS_SHEPARD
+            a0 = 1.0 / m00
+            a1 = 0.0
+            a2 = 0.0
+        else:
+            st = MLS_EMPTY
+            for f in range(nfield):
+                out[f, q] = 0.0
+            status[q] = st
+            continue
+        for f in range(nfield):
+            out[f, q] = 0.0
+        for dzc in range(-1, 2):
+            lo, hi = row_range(cx, cz + dzc, ncx, ncz, cell_start)
+            for j in range(lo, hi):
+                if skind[j] != 0:
+                    continue
+                rx = sx[j] - x0
+                rz = sz[j] - z0
+                r2 = rx * rx + rz * rz
+                if r2 >= r2max:
+                    continue
+                wv = C * math.exp(-r2 / h2) * sV[j]
+                phi = (a0 + a1 * rx / h + a2 * rz / h) * wv
+                for f in range(nfield):
+                    out[f, q] += phi * fields[f, j]
+        status[q] = st
+
+
+def mls_weights_sum(status):
+    """Counts of each MLS status (diagnostics)."""
+    return np.bincount(np.asarray(status), minlength=3)

@@ -1,0 +1,1 @@
+"""MPI layer (mpi4py only): decomposition, reductions, fault handling."""

@@ -1,0 +1,299 @@
+"""Scene files: TOML schema, defaults, validation and ``--set`` overrides.
+
+A scene is validated into a *resolved* plain dict in which every key has a value (defaults
+filled in); that dict is what runs and what ``summary.json`` records.  Every error names the
+key, the offending value and what is allowed.  The schema is documented in docs/scenes.md;
+:data:`SCHEMA` is the single source of truth for both.
+"""
+import copy
+import importlib.resources
+import math
+import tomllib
+from pathlib import Path
+
+DIFFUSIONS = ("MO", "AN", "GR", "FE", "HY", "none")
+
+
+class SceneError(ValueError):
+    """A scene that cannot run, with a message naming the key."""
+
+
+def _num(lo=None, hi=None, lo_open=False, integer=False):
+    def check(key, v):
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise SceneError(f"{key} = {v!r}: expected a number")
+        if integer and int(v) != v:
+            raise SceneError(f"{key} = {v!r}: expected an integer")
+        if not math.isfinite(v):
+            raise SceneError(f"{key} = {v!r}: expected a finite number")
+        if lo is not None and (v < lo or (lo_open and v == lo)):
+            rng = f"{'>' if lo_open else '>='} {lo}"
+            raise SceneError(f"{key} = {v!r}: must be {rng}" + (f" and <= {hi}" if hi is not None else ""))
+        if hi is not None and v > hi:
+            raise SceneError(f"{key} = {v!r}: must be <= {hi}")
+        return int(v) if integer else float(v)
+    check.doc = ("integer" if integer else "number") + (
+        f", {'>' if lo_open else '>='} {lo}" if lo is not None else "") + (
+        f", <= {hi}" if hi is not None else "")
+    return check
+
+
+def _choice(*options):
+    def check(key, v):
+        if v not in options:
+            raise SceneError(f"{key} = {v!r}: allowed values are {', '.join(map(repr, options))}")
+        return v
+    check.doc = "one of " + ", ".join(map(repr, options))
+    return check
+
+
+def _str(key, v):
+    if not isinstance(v, str):
+        raise SceneError(f"{key} = {v!r}: expected a string")
+    return v
+
+
+_str.doc = "string"
+
+
+def _bool(key, v):
+    if not isinstance(v, bool):
+        raise SceneError(f"{key} = {v!r}: expected true or false")
+    return v
+
+
+_bool.doc = "true or false"
+
+
+def _point(key, v):
+    if (not isinstance(v, list) or len(v) != 2
+            or not all(isinstance(c, (int, float)) and not isinstance(c, bool) for c in v)):
+        raise SceneError(f"{key} = {v!r}: expected [x, z] in metres")
+    return [float(v[0]), float(v[1])]
+
+
+_point.doc = "[x, z] (m)"
+
+
+def _interval(key, v):
+    p = _point(key, v)
+    if not p[1] > p[0]:
+        raise SceneError(f"{key} = {v!r}: expected [low, high] with high > low")
+    return p
+
+
+_interval.doc = "[low, high] (m), high > low"
+
+
+def _vertices(key, v):
+    if not isinstance(v, list) or len(v) < 3:
+        raise SceneError(f"{key} = {v!r}: expected a list of at least 3 [x, z] vertices")
+    pts = [_point(f"{key}[{i}]", p) for i, p in enumerate(v)]
+    area = 0.5 * sum(a[0] * b[1] - b[0] * a[1] for a, b in zip(pts, pts[1:] + pts[:1]))
+    if abs(area) < 1e-14:
+        raise SceneError(f"{key}: the polygon has zero area")
+    return pts
+
+
+_vertices.doc = "list of >= 3 [x, z] vertices (m)"
+
+REQUIRED = object()
+
+#: section -> key -> (checker, default, unit, description).  ``None`` default = optional/auto.
+SCHEMA = {
+    "scene": {
+        "name": (_str, "unnamed", "", "short name of the case"),
+        "description": (_str, "", "", "what the scene models and where its numbers come from"),
+    },
+    "time": {
+        "t_end": (_num(0.0, lo_open=True), REQUIRED, "s", "simulated end time"),
+        "dt_max": (_num(0.0), 0.0, "s", "upper bound on the time step (0: none)"),
+    },
+    "physics": {
+        "rho0": (_num(0.0, lo_open=True), 1000.0, "kg/m^3", "reference density"),
+        "g": (_num(0.0), 9.81, "m/s^2", "gravity, acting along -z"),
+        "c0": (_num(0.0), 0.0, "m/s", "sound speed; 0 applies eq. 2: c0 = 10 max(u_max, sqrt(g d))"),
+        "u_max": (_num(0.0), 0.0, "m/s", "expected largest flow speed for the c0 rule (wave celerity)"),
+    },
+    "numerics": {
+        "dx": (_num(0.0, lo_open=True), REQUIRED, "m", "initial particle spacing; h = 4/3 dx"),
+        "cfl": (_num(0.0, 2.0, lo_open=True), 1.0, "", "Courant number of eq. 10 (RK4 stable to about 1.5, see docs)"),
+        "diffusion": (_choice(*DIFFUSIONS), "MO", "", "density-diffusion formulation"),
+        "delta": (_num(0.0, 1.0), 0.1, "", "diffusion coefficient delta (delta_MO; delta_GR from eq. 11)"),
+        "delta_fe": (_num(0.0, 10.0), 1.0, "", "coefficient of Ferrari's term (FE)"),
+        "alpha": (_num(0.0, 1.0), 0.01, "", "artificial viscosity coefficient"),
+        "xsph": (_num(0.0, 1.0), 0.25, "", "XSPH coefficient eps_X"),
+        "wall_slip": (_choice("free", "no"), "free", "", "ghost velocity condition"),
+        "hy_mo_width": (_num(0.0), 0.0, "m", "HY: width of the MO zone next to structures (0: 3h)"),
+        "hy_ramp_width": (_num(0.0), 0.0, "m", "HY: width of the linear ramp of beta (0: 3h)"),
+        "threads": (_num(0, integer=True), 0, "", "numba threads per rank (0: cores / ranks)"),
+    },
+    "water": {
+        "depth": (_num(0.0, lo_open=True), REQUIRED, "m", "still-water depth d"),
+        "bed": (_num(), 0.0, "m", "z of the flume bottom; the still-water level is bed + depth"),
+    },
+    "initial": {
+        "type": (_choice("hydrostatic", "standing_wave"), "hydrostatic", "", "initial state of the fluid"),
+        "amplitude": (_num(0.0), 0.0, "m", "standing_wave: amplitude a of eta = a cos k(x - x0)"),
+        "mode": (_num(1, integer=True), 1, "", "standing_wave: mode n, k = n pi / tank length"),
+        "tank": (_interval, None, "m", "standing_wave: [x0, x1] of the tank (default: the fluid's extent)"),
+    },
+    "output": {
+        "dir": (_str, "", "", "output directory (default runs/<scene name>); --out overrides"),
+        "gauge_dt": (_num(0.0), 0.0, "s", "gauge sampling interval (0: every step)"),
+        "progress_s": (_num(0.0), 5.0, "s", "wall-clock seconds between progress lines"),
+    },
+}
+
+#: Arrays of tables: type -> key -> spec; "type" selects the variant.
+TABLES = {
+    "fluid": {
+        "rectangle": {"x": (_interval, REQUIRED, "m", "[x0, x1]"), "z": (_interval, REQUIRED, "m", "[z0, z1]")},
+        "polygon": {"vertices": (_vertices, REQUIRED, "m", "closed polygon")},
+    },
+    "solid": {
+        "rectangle": {"x": (_interval, REQUIRED, "m", "[x0, x1]"), "z": (_interval, REQUIRED, "m", "[z0, z1]"),
+                      "name": (_str, "", "", "label"),
+                      "structure": (_bool, False, "", "a breakwater wall: carries the HY MO zone")},
+        "polygon": {"vertices": (_vertices, REQUIRED, "m", "closed polygon"),
+                    "name": (_str, "", "", "label"),
+                    "structure": (_bool, False, "", "a breakwater wall: carries the HY MO zone")},
+    },
+    "gauge": {
+        "point": {"name": (_str, REQUIRED, "", "gauge name (column prefix)"),
+                  "x": (_num(), REQUIRED, "m", "position"), "z": (_num(), REQUIRED, "m", "position")},
+        "wall": {"name": (_str, REQUIRED, "", "gauge name; columns <name>:z<(z-bed)/d>:p|dp"),
+                 "start": (_point, REQUIRED, "m", "first point of the wall segment"),
+                 "end": (_point, REQUIRED, "m", "last point of the wall segment"),
+                 "spacing": (_num(0.0), 0.0, "m", "distance between points (0: dx)")},
+    },
+}
+
+
+def _resolve_section(name, spec, given):
+    if not isinstance(given, dict):
+        raise SceneError(f"[{name}] must be a table, got {given!r}")
+    out = {}
+    for key in given:
+        if key not in spec:
+            raise SceneError(f"{name}.{key}: unknown key; allowed keys are {', '.join(spec)}")
+    for key, (check, default, _unit, _doc) in spec.items():
+        full = f"{name}.{key}"
+        if key in given:
+            out[key] = check(full, given[key])
+        elif default is REQUIRED:
+            raise SceneError(f"{full}: required key is missing")
+        else:
+            out[key] = copy.deepcopy(default)
+    return out
+
+
+def _resolve_tables(name, variants, given):
+    if not isinstance(given, list):
+        raise SceneError(f"[[{name}]] must be an array of tables, got {given!r}")
+    out = []
+    for i, table in enumerate(given):
+        where = f"{name}[{i}]"
+        if not isinstance(table, dict):
+            raise SceneError(f"{where} must be a table")
+        kind = table.get("type")
+        if kind not in variants:
+            raise SceneError(f"{where}.type = {kind!r}: allowed values are {', '.join(map(repr, variants))}")
+        body = {k: v for k, v in table.items() if k != "type"}
+        entry = {"type": kind} | _resolve_section(where, variants[kind], body)
+        out.append(entry)
+    return out
+
+
+def resolve(raw):
+    """Validate a parsed scene dict and return the resolved scene (all defaults filled in)."""
+    if not isinstance(raw, dict):
+        raise SceneError("a scene must be a TOML table")
+    allowed = set(SCHEMA) | set(TABLES)
+    for key in raw:
+        if key not in allowed:
+            raise SceneError(f"{key}: unknown section; allowed sections are {', '.join(sorted(allowed))}")
+    scene = {}
+    for name, spec in SCHEMA.items():
+        scene[name] = _resolve_section(name, spec, raw.get(name, {}))
+    for name, variants in TABLES.items():
+        scene[name] = _resolve_tables(name, variants, raw.get(name, []))
+    if not scene["fluid"]:
+        raise SceneError("fluid: at least one [[fluid]] region is required")
+    names = [g["name"] for g in scene["gauge"]]
+    dup = {n for n in names if names.count(n) > 1}
+    if dup:
+        raise SceneError(f"gauge.name: duplicate gauge names {sorted(dup)}")
+    dx = scene["numerics"]["dx"]
+    for i, f in enumerate(scene["fluid"]):
+        if f["type"] == "rectangle":
+            for ax in ("x", "z"):
+                if f[ax][1] - f[ax][0] < 2 * dx:
+                    raise SceneError(f"fluid[{i}].{ax} = {f[ax]}: narrower than 2 dx = {2 * dx}")
+    return scene
+
+
+def shipped_scenes():
+    """Names of the scenes shipped in psph/scenes/."""
+    root = importlib.resources.files("psph") / "scenes"
+    return sorted(p.name[:-5] for p in root.iterdir() if p.name.endswith(".toml"))
+
+
+def scene_path(name_or_path):
+    """Path of a shipped scene by name, or of a file on disk."""
+    p = Path(name_or_path)
+    if p.suffix == ".toml" and p.exists():
+        return p
+    if p.exists():
+        return p
+    root = importlib.resources.files("psph") / "scenes"
+    cand = root / f"{name_or_path}.toml"
+    if cand.is_file():
+        return Path(str(cand))
+    raise SceneError(f"scene {name_or_path!r}: no such file and no shipped scene of that name "
+                     f"(shipped: {', '.join(shipped_scenes())})")
+
+
+def _parse_value(text):
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def apply_overrides(raw, overrides):
+    """Apply ``--set section.key=value`` overrides to a parsed (unresolved) scene.
+
+    ``value`` is read as a TOML value (``0.01``, ``"AN"``, ``[0, 1]``); a bare word is a string.
+    Tables in arrays are addressed as ``gauge.0.x``.
+    """
+    raw = copy.deepcopy(raw)
+    for item in overrides:
+        if "=" not in item:
+            raise SceneError(f"--set {item!r}: expected section.key=value")
+        path, text = item.split("=", 1)
+        parts = path.strip().split(".")
+        if len(parts) < 2:
+            raise SceneError(f"--set {item!r}: expected section.key=value")
+        node = raw
+        for part in parts[:-1]:
+            if isinstance(node, list):
+                try:
+                    node = node[int(part)]
+                except (ValueError, IndexError):
+                    raise SceneError(f"--set {path}: no entry {part!r}") from None
+            else:
+                node = node.setdefault(part, {})
+        node[parts[-1]] = _parse_value(text.strip())
+    return raw
+
+
+def load(name_or_path, overrides=()):
+    """Read, override and resolve a scene. Returns ``(path, resolved)``."""
+    path = scene_path(name_or_path)
+    try:
+        raw = tomllib.loads(Path(path).read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise SceneError(f"{path}: not valid TOML: {exc}") from None
+    raw = apply_overrides(raw, overrides)
+    return path, resolve(raw)
