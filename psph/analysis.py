@@ -56,3 +56,11 @@ def fit_damped_cosine(t, y, omega_guess, iterations=60):
     return {"omega": float(q[0]), "gamma": float(q[1]),
             "amplitude": float(np.hypot(coef[0], coef[1])), "offset": float(coef[2]),
             "rms": float(np.sqrt(np.mean((y - model) ** 2)))}
+
+
+def project_damped_cosine(t, y, omega, gamma=0.0):
+    """Amplitude (at t = 0) and offset of y ~ exp(-gamma t)(A cos wt + B sin wt) + c, with w
+    and gamma given (e.g. from a cleaner global signal); linear least squares."""
+    coef, model = _linear_part(np.asarray(t, float), np.asarray(y, float), omega, gamma)
+    return {"amplitude": float(np.hypot(coef[0], coef[1])), "offset": float(coef[2]),
+            "rms": float(np.sqrt(np.mean((np.asarray(y) - model) ** 2)))}

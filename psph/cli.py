@@ -117,6 +117,9 @@ def main(argv=None):
     except SceneError as exc:
         print(f"psph: scene error: {exc}", file=sys.stderr)
         return 1
+    except RuntimeError as exc:  # SimulationError and other run-time causes
+        print(f"psph: error: {exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("psph: interrupted", file=sys.stderr)
         return 130

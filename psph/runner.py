@@ -33,6 +33,10 @@ def run_scene(name_or_path, out=None, overrides=(), restart=None, comm=None):
     comm = comm if comm is not None else world()
     rank, size = comm.Get_rank(), comm.Get_size()
     path, scene = scenes.load(name_or_path, overrides)
+    if size > 1:
+        # every rank would build and advance the whole flume: refuse rather than waste ranks
+        raise scenes.SceneError("ranks: the MPI slab decomposition is not built yet; run "
+                                "psph with one rank (numba threads use the cores)")
     cores = os.cpu_count() or 1
     threads = scene["numerics"]["threads"] or max(1, cores // size)
     if threads * size > cores and rank == 0:

@@ -1,0 +1,111 @@
+"""``psph bench``: fixed hydrostatic-tank workloads, timed as medians of repeats.
+
+Figures, all per fluid particle:
+
+* particle-RHS evaluations per second: one full evaluation of the non-diffusive rates M
+  (binning, ghost MLS and fill, all pair terms) divided into the fluid particle count;
+* pair interactions per second: pairs within 3h evaluated by the rate loop (both orders);
+* particle-steps per second: full RK4 steps (four M evaluations, one frozen diffusion term,
+  the time step and the state checks) times the fluid particle count.
+"""
+import json
+import math
+import os
+import statistics
+import time
+
+import numba
+import numpy as np
+
+from .parallel.reducer import world
+from .scene import DIFFUSIONS, resolve
+from .simulation import Simulation
+
+
+def tank_scene(n_fluid, diffusion="MO"):
+    """A square hydrostatic tank (1 m x 1 m) with about ``n_fluid`` fluid particles."""
+    dx = 1.0 / round(math.sqrt(n_fluid))
+    wall = 5 * dx
+    return resolve({
+        "scene": {"name": f"bench_{n_fluid}"},
+        "time": {"t_end": 1.0},
+        "numerics": {"dx": dx, "diffusion": diffusion},
+        "water": {"depth": 1.0},
+        "fluid": [{"type": "rectangle", "x": [0.0, 1.0], "z": [0.0, 1.0]}],
+        "solid": [
+            {"type": "rectangle", "x": [-wall, 1 + wall], "z": [-wall, 0.0]},
+            {"type": "rectangle", "x": [-wall, 0.0], "z": [-wall, 1.2]},
+            {"type": "rectangle", "x": [1.0, 1 + wall], "z": [-wall, 1.2]},
+        ],
+    })
+
+
+def _median_time(fn, repeats):
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def bench_case(n_fluid, diffusion, steps, repeats, comm):
+    """Time one workload; returns a dict of figures."""
+    sim = Simulation(tank_scene(n_fluid, diffusion), comm=comm)
+    nf = len(sim.x)
+    sim.step()  # compile and warm up
+    state = (sim.x, sim.z, sim.u, sim.w, sim.rho)
+
+    def rhs():
+        s = sim._sources(*state)
+        sim._rates(*state, s)
+
+    rhs()
+    pairs0 = sim.pair_count
+    rhs()
+    pairs_per_eval = sim.pair_count - pairs0
+    t_rhs = _median_time(rhs, repeats)
+
+    def run_steps():
+        for _ in range(steps):
+            sim.step()
+
+    t_steps = _median_time(run_steps, repeats)
+    return {
+        "fluid": nf, "ghosts": len(sim.ghosts["x"]), "diffusion": diffusion,
+        "rhs_s": t_rhs, "particle_rhs_per_s": nf / t_rhs,
+        "interactions_per_s": pairs_per_eval / t_rhs,
+        "neighbours_per_particle": pairs_per_eval / nf,
+        "step_s": t_steps / steps, "particle_steps_per_s": nf * steps / t_steps,
+    }
+
+
+def main(args):
+    comm = world()
+    sizes = [int(s) for s in str(args.sizes).split(",") if s]
+    forms = list(DIFFUSIONS) if args.diffusion == "all" else args.diffusion.split(",")
+    threads = numba.get_num_threads()
+    head = (f"psph bench: {comm.Get_size()} rank(s) x {threads} numba thread(s), "
+            f"{os.cpu_count()} cores; median of {args.repeats} repeats, {args.steps} steps each")
+    print(head)
+    print(f"{'fluid':>8} {'diff':>5} {'RHS/s':>10} {'inter/s':>10} {'nbrs':>5} "
+          f"{'step ms':>8} {'p-steps/s':>10} {'vs none':>7}")
+    results = []
+    for n in sizes:
+        base = None
+        for form in forms:
+            r = bench_case(n, form, args.steps, args.repeats, comm)
+            if form == "none":
+                base = r["step_s"]
+            r["step_vs_none"] = r["step_s"] / base if base else float("nan")
+            results.append(r)
+            print(f"{r['fluid']:8d} {form:>5} {r['particle_rhs_per_s']:10.3e} "
+                  f"{r['interactions_per_s']:10.3e} {r['neighbours_per_particle']:5.1f} "
+                  f"{1e3 * r['step_s']:8.2f} {r['particle_steps_per_s']:10.3e} "
+                  f"{r['step_vs_none']:7.3f}", flush=True)
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump({"header": head, "results": results}, fh, indent=2)
+    return 0
+
+

@@ -1,0 +1,87 @@
+"""The command-line surface of CONTRACT.md: run, check, scenes, errors, failure handling."""
+import csv
+import json
+import subprocess
+import sys
+
+import pytest
+
+PSPH = [sys.executable, "-m", "psph.cli"]
+
+
+def psph(*args, cwd=None):
+    return subprocess.run(PSPH + list(args), capture_output=True, text=True, cwd=cwd,
+                          timeout=600)
+
+
+def test_run_writes_summary_and_gauges(tmp_path):
+    out = tmp_path / "run"
+    r = psph("run", "hydrostatic", "--out", str(out), "--set", "time.t_end=0.02",
+             "--set", "numerics.dx=0.05")
+    assert r.returncode == 0, r.stderr
+    summ = json.loads((out / "summary.json").read_text())
+    for key in ("status", "psph_version", "scene", "ranks", "threads_per_rank", "particles",
+                "ghosts", "steps", "t_end", "dt_mean", "c0", "wall_s", "particle_steps_per_s",
+                "mass_drift", "resolved_scene"):
+        assert key in summ, key
+    assert summ["status"] == "completed"
+    assert summ["particles"] == 400
+    assert summ["t_end"] == pytest.approx(0.02, rel=1e-9)
+    assert summ["resolved_scene"]["numerics"]["dx"] == 0.05
+    assert summ["resolved_scene"]["numerics"]["cfl"] == 1.0  # a default, recorded
+    rows = list(csv.reader(open(out / "gauges.csv")))
+    assert rows[0] == ["t", "bottom:p", "bottom:dp"]
+    assert len(rows) >= 3
+    p_bottom = float(rows[1][1])
+    assert p_bottom == pytest.approx(1000 * 9.81 * 1.0, rel=0.02)
+
+
+@pytest.mark.parametrize("setting, key", [
+    ("numerics.cfl=5", "numerics.cfl"),
+    ("numerics.diffusion=XY", "numerics.diffusion"),
+    ("numerics.bogus=1", "numerics.bogus"),
+    ("time.t_end=-1", "time.t_end"),
+    ("water.depth=deep", "water.depth"),
+])
+def test_bad_scene_values_are_refused_naming_the_key(setting, key):
+    r = psph("check", "hydrostatic", "--set", setting)
+    assert r.returncode == 1
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and key in lines[0], r.stderr
+
+
+def test_check_reports_what_would_run():
+    r = psph("check", "standing_wave")
+    assert r.returncode == 0, r.stderr
+    assert "fluid particles" in r.stdout and "3200" in r.stdout
+    assert "c0" in r.stdout
+
+
+def test_unknown_scene_name():
+    r = psph("run", "no_such_scene")
+    assert r.returncode == 1 and "no_such_scene" in r.stderr
+
+
+def test_scenes_lists_and_copies(tmp_path):
+    r = psph("scenes")
+    assert "hydrostatic" in r.stdout and "standing_wave" in r.stdout
+    r = psph("scenes", "--copy", "hydrostatic", "--to", str(tmp_path / "h.toml"))
+    assert r.returncode == 0 and (tmp_path / "h.toml").exists()
+
+
+def test_blow_up_stops_with_step_time_location_and_keeps_output(tmp_path):
+    """A sound speed of 1 m/s for a 1 m column (Mach ~3) collapses the tank: the run must stop
+    with one line naming step, time and place, mark summary.json failed and keep the gauge
+    rows written before the failure."""
+    out = tmp_path / "blow"
+    r = psph("run", "hydrostatic", "--out", str(out), "--set", "numerics.dx=0.05",
+             "--set", "physics.c0=1.0", "--set", "numerics.cfl=1.9", "--set", "time.t_end=3",
+             "--set", "output.gauge_dt=0")
+    assert r.returncode == 1
+    err = r.stderr.strip().splitlines()[-1]
+    assert "step" in err and "t =" in err and "(x, z)" in err, err
+    summ = json.loads((out / "summary.json").read_text())
+    assert summ["status"].startswith("failed:")
+    rows = list(csv.reader(open(out / "gauges.csv")))
+    assert len(rows) > 10
+    assert all(len(row) == 3 for row in rows)  # no truncated row

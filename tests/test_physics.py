@@ -1,0 +1,131 @@
+"""Physics acceptance tests: hydrostatic tank and closed-tank standing wave (ORACLES.md 2, 3).
+
+These are real runs (tens of seconds each at the shipped resolutions) and are the CI
+versions of the validation in docs/validation/core.md.
+"""
+import math
+
+import numpy as np
+import pytest
+
+from psph import scene as S
+from psph.analysis import fit_damped_cosine, project_damped_cosine
+from psph.simulation import Simulation, run_loop
+
+RHO0, G = 1000.0, 9.81
+
+
+@pytest.fixture(scope="module")
+def hydrostatic_run():
+    _, sc = S.load("hydrostatic")
+    sim = Simulation(sc)
+    samples = []
+    run_loop(sim, sc["time"]["t_end"], on_gauges=lambda t, p: samples.append((t, p[0])),
+             gauge_dt=sc["output"]["gauge_dt"])
+    return sc, sim, np.array(samples)
+
+
+@pytest.mark.slow
+def test_hydrostatic_tank_holds(hydrostatic_run):
+    """dx = H/40, t sqrt(g/H) >= 20: bottom gauge within 1 % of rho0 g H, nothing inside a
+    wall, max speed below 1e-2 sqrt(g H) (issue 2's acceptance numbers)."""
+    sc, sim, samples = hydrostatic_run
+    H = sc["water"]["depth"]
+    assert sc["numerics"]["dx"] <= H / 40
+    assert sim.t * math.sqrt(G / H) >= 20
+    p_end = samples[-1, 1]
+    assert abs(p_end / (RHO0 * G * H) - 1) < 0.01
+    # the last 10 % of the record, not only its final sample
+    tail = samples[samples[:, 0] > 0.9 * sim.t, 1]
+    assert np.all(np.abs(tail / (RHO0 * G * H) - 1) < 0.01)
+    assert sim.particles_inside_solids() == 0
+    assert sim.diagnostics()["umax"] < 1e-2 * math.sqrt(G * H)
+    # mass is carried by the particles and never changes
+    assert sim.m.sum() == pytest.approx(sim.mass0, rel=0, abs=0)
+
+
+def _standing_wave(overrides=()):
+    """Run the shipped standing-wave scene; record wall dp and the fluid's centre of mass.
+
+    The horizontal centre of mass x_c(t) = sum m x / sum m of mode 1 oscillates as
+    (2 a / (pi^2 d)) cos(wt) about the middle: an integral of the whole field, free of the
+    acoustic noise a point gauge sees, so w and the decay rate are fitted on it.
+    """
+    _, sc = S.load("standing_wave", list(overrides))
+    sim = Simulation(sc)
+    ts, ps, xc = [], [], []
+
+    def on_gauges(t, p):
+        ts.append(t)
+        ps.append(sim.gauges.dynamic(p, RHO0, G))
+        xc.append(float(np.sum(sim.m * sim.x) / np.sum(sim.m)))
+
+    run_loop(sim, sc["time"]["t_end"], on_gauges=on_gauges, gauge_dt=sc["output"]["gauge_dt"])
+    return sc, sim, np.array(ts), np.array(ps), np.array(xc)
+
+
+@pytest.fixture(scope="module")
+def standing_wave_run():
+    return _standing_wave()
+
+
+def _theory(sc):
+    d = sc["water"]["depth"]
+    x0, x1 = sc["initial"]["tank"]
+    k = sc["initial"]["mode"] * math.pi / (x1 - x0)
+    omega = math.sqrt(G * k * math.tanh(k * d))
+    return d, k, omega
+
+
+def _wall_amplitudes(sc, sim, t, p, omega, gamma):
+    """First-harmonic amplitudes (at t = 0) of the wall gauges below SWL and of the wall
+    force F = int p dz, against linear theory, after the first half period (start-up)."""
+    d, k, omega0 = _theory(sc)
+    zr = sim.gauges.z - (sc["water"]["bed"] + d)
+    below = zr <= 1e-12
+    a = sc["initial"]["amplitude"]
+    theory = RHO0 * G * a * np.cosh(k * (zr + d)) / math.cosh(k * d)
+    keep = t >= 0.5 * 2 * math.pi / omega0
+    F = np.trapezoid(p[:, below], zr[below], axis=1)
+    F_th = np.trapezoid(theory[below], zr[below])
+    amp_F = project_damped_cosine(t[keep], F[keep], omega, gamma)["amplitude"] / F_th
+    amp_g = np.array([project_damped_cosine(t[keep], p[keep, j], omega, gamma)["amplitude"]
+                      for j in np.flatnonzero(below)]) / theory[below]
+    return amp_F, amp_g, zr[below]
+
+
+@pytest.mark.slow
+def test_standing_wave_period_and_wall_pressure(standing_wave_run):
+    """Mode 1, kd = pi/2, ka = 0.031, dx = d/40, three periods.
+
+    Period within 1 % of linear theory (the nonlinear correction of Tadjbakhsh and Keller is
+    (ka)^2 * O(1) = 1e-4 here).  The wall-pressure amplitude, as the wall force per unit width
+    int dp dz, within 3 % of ORACLES.md section 3; single wall gauges carry the
+    particle-scale pressure noise and are held to 10 % (docs/validation/core.md shows their
+    spread).
+    """
+    sc, sim, t, p, xc = standing_wave_run
+    d, k, omega0 = _theory(sc)
+    fit = fit_damped_cosine(t, xc, omega0)
+    assert abs(omega0 / fit["omega"] - 1) < 0.01
+    a = sc["initial"]["amplitude"]
+    assert fit["amplitude"] == pytest.approx(2 * a / (math.pi ** 2 * d), rel=0.03)
+    amp_F, amp_g, _ = _wall_amplitudes(sc, sim, t, p, fit["omega"], fit["gamma"])
+    assert abs(amp_F - 1) < 0.03
+    assert np.all(np.abs(amp_g - 1) < 0.10)
+
+
+@pytest.mark.slow
+def test_standing_wave_viscous_decay():
+    """With alpha = 0.1 the artificial viscosity dominates the damping: the fitted decay rate
+    of x_c matches 2 nu k^2, nu = alpha h c0 / 8 (ORACLES.md section 3), within 30 %.
+
+    (At the default alpha = 0.01 the measured rate is about 3x the viscous prediction: the
+    density diffusion and the walls add about 0.017 1/s, see docs/validation/core.md.)
+    """
+    sc, sim, t, p, xc = _standing_wave(["numerics.alpha=0.1"])
+    d, k, omega0 = _theory(sc)
+    fit = fit_damped_cosine(t, xc, omega0)
+    nu = sc["numerics"]["alpha"] * sim.h * sim.c0 / 8.0
+    assert fit["gamma"] == pytest.approx(2 * nu * k * k, rel=0.30)
+    assert abs(omega0 / fit["omega"] - 1) < 0.01
