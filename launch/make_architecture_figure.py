@@ -68,7 +68,7 @@ def layers(ax):
     box(ax, 0.05, 0.02, 0.90, 0.15,
         "planned (not in the code yet)\n"
         "MPI slab decomposition + halos (psph/parallel)   HDF5 run.h5 / run.xdmf /\n"
-        "checkpoint.h5 (psph/io)   moving wave-maker piston   psph.plots, psph.bench",
+        "checkpoint.h5 (psph/io)   moving wave-maker piston",
         C_PLAN, dashed=True)
     arrow(ax, (0.30, 0.86), (0.26, 0.81))
     arrow(ax, (0.68, 0.86), (0.68, 0.81))

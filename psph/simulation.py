@@ -18,7 +18,7 @@ from . import geometry
 from .kernels import diffusion as kdiff
 from .kernels.kernel import H_OVER_DX, SUPPORT
 from .kernels.mls import mls_interpolate
-from .kernels.neighbours import bin_particles, grid_for
+from .kernels.neighbours import bin_particles, cell_size, grid_for
 from .kernels.rates import fluid_rates
 from .kernels.walls import fill_ghosts
 from .parallel.reducer import Reducer, world
@@ -77,9 +77,14 @@ class Gauges:
                 b = np.array(g["end"])
                 step = g["spacing"] or dx
                 n = max(int(round(np.linalg.norm(b - a) / step)), 0) + 1
-                for s in np.linspace(0.0, 1.0, n):
-                    pt = a + s * (b - a)
-                    self.names.append(f"{g['name']}:z{(pt[1] - bed) / d:.3f}")
+                pts = [a + s * (b - a) for s in np.linspace(0.0, 1.0, n)]
+                # label by height above the bed in units of d (z0.79 as in the paper);
+                # points of a horizontal segment share a height and are numbered instead
+                labels = [f"z{round((pt[1] - bed) / d, 3):g}" for pt in pts]
+                if len(set(labels)) < len(labels):
+                    labels = [f"s{i:03d}" for i in range(len(pts))]
+                for pt, label in zip(pts, labels):
+                    self.names.append(f"{g['name']}:{label}")
                     qx.append(pt[0])
                     qz.append(pt[1])
         self.x = np.array(qx, dtype=np.float64)
@@ -120,7 +125,7 @@ class Simulation:
         self.diffusion = num["diffusion"]
         self.mode = kdiff.FORMULATIONS[self.diffusion]
         self.delta = num["delta"]
-        self.cell = SUPPORT * self.h
+        self.cell = cell_size(self.h)
 
         regions = [_polygon(f) for f in scene["fluid"]]
         self.solids = [_polygon(s) for s in scene["solid"]]

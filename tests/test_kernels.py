@@ -15,7 +15,7 @@ import pytest
 from psph.kernels import diffusion as kdiff
 from psph.kernels.kernel import H_OVER_DX, SUPPORT, W, W_array, dW, kernel_constant
 from psph.kernels.mls import MLS_EMPTY, MLS_LINEAR, MLS_SHEPARD, mls_interpolate
-from psph.kernels.neighbours import bin_particles, grid_for, neighbour_lists
+from psph.kernels.neighbours import bin_particles, cell_size, grid_for, neighbour_lists
 from psph.scene import SceneError, resolve
 from psph.simulation import Simulation
 
@@ -37,7 +37,7 @@ class _Binned:
         self.x = np.ascontiguousarray(x, dtype=np.float64)
         self.z = np.ascontiguousarray(z, dtype=np.float64)
         self.h = h
-        self.cell = SUPPORT * h
+        self.cell = cell_size(h)
         # the grid also covers query points (extra_*), so none of them is clipped
         gx = np.concatenate([self.x, np.asarray(extra_x, dtype=np.float64)])
         gz = np.concatenate([self.z, np.asarray(extra_z, dtype=np.float64)])
@@ -92,7 +92,9 @@ def test_kernel_lattice_sum_is_one(offset):
     dx = h / 8.0
     idx = np.arange(-30, 31) + offset  # 30 dx > 3h = 24 dx: the whole support is covered
     X, Z = np.meshgrid(idx * dx, idx * dx)
-    s = W_array(np.hypot(X, Z), h).sum() * dx * dx
+    R = np.hypot(X, Z).ravel()
+    s = sum(W(r, h) for r in R) * dx * dx  # the njit kernel (uses kernel_constant)
+    assert W_array(R, h).sum() * dx * dx == pytest.approx(s, rel=1e-13)  # summation order only
     # tolerance 1e-4 (brief): the smooth part converges spectrally; the error is the lattice
     # count of the disc's rim times the jump C e^-9 dx^2 ~ 1e-8 per node, i.e. ~1e-6
     assert abs(s - 1.0) < 1e-4
@@ -140,7 +142,7 @@ def _brute_pairs(qx, qz, sx, sz, radius):
 
 
 def _cell_pairs(qx, qz, x, z, h):
-    cell = SUPPORT * h
+    cell = cell_size(h)
     xmin, zmin, ncx, ncz = grid_for(np.concatenate([x, qx]), np.concatenate([z, qz]), cell)
     order, cell_start, cell_of = bin_particles(x, z, xmin, zmin, cell, ncx, ncz)
     # binning invariants
@@ -154,7 +156,7 @@ def _cell_pairs(qx, qz, x, z, h):
     for c in np.unique(cell_of):  # stable within a cell
         members = order[cell_start[c]:cell_start[c + 1]]
         assert np.all(cell_of[members] == c) and np.all(np.diff(members) > 0)
-    offsets, idx = neighbour_lists(qx, qz, x[order], z[order], cell, xmin, zmin, cell, ncx, ncz,
+    offsets, idx = neighbour_lists(qx, qz, x[order], z[order], SUPPORT * h, xmin, zmin, cell, ncx, ncz,
                                    cell_start)
     pairs = set()
     for q in range(len(qx)):
@@ -167,7 +169,7 @@ def _cell_pairs(qx, qz, x, z, h):
 def _point_sets(seed, h):
     """Random points, a wall-like cluster on a line, and points on cell boundaries."""
     rng = np.random.default_rng(seed)
-    cell = SUPPORT * h
+    cell = cell_size(h)
     L = 8.0 * cell
     xr = rng.uniform(0.0, L, 200)
     zr = rng.uniform(0.0, L, 200)
@@ -218,6 +220,23 @@ def test_neighbour_lists_separate_queries(seed):
     qz = rng.uniform(-0.2 * L, 1.2 * L, 300)
     got = _cell_pairs(qx, qz, x, z, h)
     assert got == _brute_pairs(qx, qz, x, z, SUPPORT * h)
+
+
+def test_neighbour_pair_just_inside_support_two_cells_apart():
+    """A pair 3h - 3e-16 apart straddling a cell boundary: with the cell exactly 3h it landed
+    two cells apart and was dropped; cell_size() keeps it (found by randomising h and the
+    origin of boundary points)."""
+    h = 0.16532851261424478
+    cell = cell_size(h)
+    xmin, zmin, ncx, ncz = -5.22039440541205, 4.228423329726582, 11, 11
+    x = np.array([-1.252510102670176, -0.7565245648274419])  # (x - xmin)/cell: 7.999.., 9.0
+    z = np.array([4.724408867569316, 4.724408867569316])
+    assert (x[1] - x[0]) ** 2 < (SUPPORT * h) ** 2  # inside the support by 3.3e-16
+    order, cell_start, cell_of = bin_particles(x, z, xmin, zmin, cell, ncx, ncz)
+    offsets, idx = neighbour_lists(x, z, x[order], z[order], SUPPORT * h, xmin, zmin, cell,
+                                   ncx, ncz, cell_start)
+    found = [set(order[idx[offsets[q]:offsets[q + 1]]].tolist()) for q in range(2)]
+    assert found == [{0, 1}, {0, 1}]
 
 
 # ---------------------------------------------------------------------------------- 3. MLS

@@ -101,8 +101,8 @@ def test_standing_wave_period_and_wall_pressure(standing_wave_run):
     Period within 1 % of linear theory (the nonlinear correction of Tadjbakhsh and Keller is
     (ka)^2 * O(1) = 1e-4 here).  The wall-pressure amplitude, as the wall force per unit width
     int dp dz, within 3 % of ORACLES.md section 3; single wall gauges carry the
-    particle-scale pressure noise and are held to 10 % (docs/validation/core.md shows their
-    spread).
+    particle-scale pressure noise and are held to 10 % (measured 2-9 %; docs/validation/core.md
+    shows their spread).
     """
     sc, sim, t, p, xc = standing_wave_run
     d, k, omega0 = _theory(sc)
@@ -110,9 +110,13 @@ def test_standing_wave_period_and_wall_pressure(standing_wave_run):
     assert abs(omega0 / fit["omega"] - 1) < 0.01
     a = sc["initial"]["amplitude"]
     assert fit["amplitude"] == pytest.approx(2 * a / (math.pi ** 2 * d), rel=0.03)
-    amp_F, amp_g, _ = _wall_amplitudes(sc, sim, t, p, fit["omega"], fit["gamma"])
+    amp_F, amp_g, zg = _wall_amplitudes(sc, sim, t, p, fit["omega"], fit["gamma"])
     assert abs(amp_F - 1) < 0.03
-    assert np.all(np.abs(amp_g - 1) < 0.10)
+    # point gauges that stay submerged by more than a kernel support (the SWL gauge is dry
+    # half the time and linear theory does not describe it)
+    wet = zg < -(a + 3 * sim.h)
+    assert wet.sum() >= 6
+    assert np.all(np.abs(amp_g[wet] - 1) < 0.10)
 
 
 @pytest.mark.slow

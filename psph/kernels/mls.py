@@ -18,7 +18,6 @@ the free surface, in a corner, behind a droplet):
 """
 import math
 
-import numpy as np
 from numba import njit, prange
 
 from .kernel import SUPPORT, kernel_constant
@@ -53,7 +52,9 @@ def _inv3_sym(a, b, c, d, e, f):
     return A * inv, B * inv, Cc * inv, D * inv, E * inv, F * inv, det
 
 
-@njit(parallel=True, cache=True, fastmath=True)
+# no fastmath: numba would compile the inlined cell_coords with the caller's flags and could
+# place a query on a cell boundary one cell away from where bin_particles put a particle
+@njit(parallel=True, cache=True)
 def mls_interpolate(qx, qz, sx, sz, sV, skind, fields, xmin, zmin, cell, ncx, cell_start, h,
                     out, status):
     """Interpolate ``fields`` (float64[nfield, ns], sorted-source order) at the query points.
@@ -145,7 +146,3 @@ def mls_interpolate(qx, qz, sx, sz, sV, skind, fields, xmin, zmin, cell, ncx, ce
                     out[f, q] += phi * fields[f, j]
         status[q] = st
 
-
-def mls_weights_sum(status):
-    """Counts of each MLS status (diagnostics)."""
-    return np.bincount(np.asarray(status), minlength=3)

@@ -126,3 +126,10 @@ def neighbour_lists(xq, zq, sx, sz, radius, xmin, zmin, cell, ncx, ncz, cell_sta
                     idx[fill[q]] = j
                     fill[q] += 1
     return offsets, idx
+
+
+def cell_size(h):
+    """Cell side for a support of 3h: a hair (1e-9 relative) above it, so that round-off in
+    the cell index never puts two particles closer than 3h two cells apart."""
+    from .kernel import SUPPORT
+    return SUPPORT * h * (1.0 + 1e-9)
