@@ -15,7 +15,6 @@ import statistics
 import time
 
 import numba
-import numpy as np
 
 from .parallel.reducer import world
 from .scene import DIFFUSIONS, resolve

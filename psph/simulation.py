@@ -350,19 +350,17 @@ class Simulation:
             dt = max(t_stop - self.t, 1e-300)
         D = self._diffusion(x0, z0, r0, s, dt)
         acc = [np.array(k1[i]) for i in range(4)] + [k1[4] + D]
-        for stage, (frac, weight) in enumerate(((0.5, 2.0), (0.5, 2.0), (1.0, 1.0))):
-            kp = k1 if stage == 0 else kn
-            dr = kp[4] + D
+        kp = k1
+        for frac, weight in ((0.5, 2.0), (0.5, 2.0), (1.0, 1.0)):
             xs = x0 + frac * dt * kp[0]
             zs = z0 + frac * dt * kp[1]
             us = u0 + frac * dt * kp[2]
             ws = w0 + frac * dt * kp[3]
-            rs = r0 + frac * dt * dr
-            ss = self._sources(xs, zs, us, ws, rs)
-            kn = self._rates(xs, zs, us, ws, rs, ss)
+            rs = r0 + frac * dt * (kp[4] + D)
+            kp = self._rates(xs, zs, us, ws, rs, self._sources(xs, zs, us, ws, rs))
             for i in range(4):
-                acc[i] += weight * kn[i]
-            acc[4] += weight * (kn[4] + D)
+                acc[i] += weight * kp[i]
+            acc[4] += weight * (kp[4] + D)
         self.x = x0 + dt / 6.0 * acc[0]
         self.z = z0 + dt / 6.0 * acc[1]
         self.u = u0 + dt / 6.0 * acc[2]
