@@ -1,22 +1,14 @@
 """Where one RHS evaluation spends its time (40k-particle tank): binning/sorting, ghost MLS and
 fill, the pair loop.  ``.venv/bin/python launch/profile_rhs.py``"""
-import statistics
-import time
-
 import numpy as np
 
-from psph.bench import tank_scene
+from psph.bench import _median_time, tank_scene
 from psph.kernels.mls import mls_interpolate
 from psph.simulation import Simulation
 
 
-def median(fn, n=7):
-    ts = []
-    for _ in range(n):
-        t0 = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t0)
-    return statistics.median(ts)
+def median(fn):
+    return _median_time(fn, 7)
 
 
 sim = Simulation(tank_scene(40000))
