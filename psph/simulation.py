@@ -240,9 +240,10 @@ class Simulation:
         if ng:
             node_vals = np.empty((3, ng))
             status = np.empty(ng, dtype=np.int64)
-            mls_interpolate(gh["node_x"], gh["node_z"], s["x"], s["z"], sm / np.where(
-                srho > 0, srho, 1.0), s["kind"], vals, xmin, zmin, self.cell, ncx, cell_start,
-                self.h, node_vals, status)
+            # ghost slots still hold rho0 here; MLS reads only the fluid entries
+            mls_interpolate(gh["node_x"], gh["node_z"], s["x"], s["z"], sm / srho, s["kind"],
+                            vals, xmin, zmin, self.cell, ncx, cell_start, self.h, node_vals,
+                            status)
             gp = np.empty(ng)
             grho = np.empty(ng)
             gu = np.empty(ng)
@@ -295,7 +296,6 @@ class Simulation:
             scell = s["cell_of"][s["order"]]
             kdiff.renormalised_gradient(s["x"], s["z"], s["rho"], s["V"], sbeta, scell,
                                         self.grid[2], s["cell_start"], self.h, sgx, sgz, ill)
-            self.ill_count = int(ill.sum())
         fpos = s["inv"][:nf]
         if self.mode == kdiff.MORRIS:
             coef = self.delta * self.h * self.c0
