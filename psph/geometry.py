@@ -6,11 +6,14 @@ spacing from the nearest fluid particle and ghost, and a particle's global id is
 index (independent of how the flume is later cut into slabs).
 
 Ghosts (MODEL.md section 5; Marrone et al. 2011): every lattice node inside the union of the
-solids whose distance to the union's boundary is below the kernel support 3h is a ghost.  Its
-interpolation node is its mirror image through the nearest boundary point (through a vertex,
+solids whose distance to the union's *wet* boundary (the faces fluid can reach, :func:`wet_segments`)
+is below the kernel support 3h is a ghost.  Its interpolation node is its mirror image through
+the nearest wet boundary point (through a vertex,
 i.e. a point reflection, in the corner regions of the fluid), its normal points from the node
 into the solid, and ``d_s`` is its distance to the wall.
 """
+import math
+
 import numpy as np
 
 #: Offset of lattice nodes from multiples of dx.
@@ -172,7 +175,38 @@ def fluid_lattice(regions, solids, dx):
     return ids, x[first], z[first]
 
 
-def wall_ghosts(solids, body_of_solid, dx, depth):
+def wet_segments(segments, solids, box, dx):
+    """The boundary segments that face the part of the flume fluid can reach.
+
+    A segment is wet when a point just outside it (dx/4 along its outward normal, sampled
+    every dx/2 along it) lies outside every solid, strictly inside the x-range of ``box`` and
+    above its floor ``box[2]`` (``box = (xmin, xmax, zmin)``: the extent of the scene's solids
+    and fluid regions, open upwards).  The outer faces of the tank walls and the underside of
+    the floor are dry.  Mirroring a ghost through a dry face would put its node in the air, so
+    a wall only 3h thick would hand the fluid next to it ghosts with p = 0.
+    """
+    keep = np.zeros(len(segments), dtype=bool)
+    eps = 0.25 * dx
+    for k, (a, b) in enumerate(segments):
+        length = float(np.linalg.norm(b - a))
+        if length <= 0:
+            continue
+        t = (b - a) / length
+        normal = np.array([t[1], -t[0]])
+        ns = max(int(math.ceil(length / (0.5 * dx))), 1)
+        s = (np.arange(ns) + 0.5) / ns
+        pts = a[None] + s[:, None] * (b - a)[None]
+        for sign in (1.0, -1.0):
+            q = pts + sign * eps * normal[None]
+            outside = ~inside_any(q[:, 0], q[:, 1], solids)
+            wet = outside & (q[:, 0] > box[0]) & (q[:, 0] < box[1]) & (q[:, 1] > box[2])
+            if wet.any():
+                keep[k] = True
+                break
+    return segments[keep]
+
+
+def wall_ghosts(solids, body_of_solid, dx, depth, wet_box=None):
     """Ghost particles filling every solid within ``depth`` of the union's boundary.
 
     Parameters
@@ -183,6 +217,9 @@ def wall_ghosts(solids, body_of_solid, dx, depth):
         Rigid body index of each solid (ghosts of one body move together).
     depth : float
         Thickness of the ghost layer behind each face (the kernel support 3h).
+    wet_box : (xmin, xmax, zmin), optional
+        The region fluid can reach (:func:`wet_segments`); default: the solids' extent.
+        Ghosts fill the layer behind the wet faces only and mirror through the nearest one.
 
     Returns
     -------
@@ -195,6 +232,9 @@ def wall_ghosts(solids, body_of_solid, dx, depth):
         return {k: empty.copy() for k in ("x", "z", "node_x", "node_z", "nx", "nz", "ds")} | {
             "id": np.zeros(0, dtype=np.int64), "body": np.zeros(0, dtype=np.int64)}
     segments = union_boundary(solids)
+    if wet_box is None:
+        allp = np.concatenate(solids)
+        wet_box = (allp[:, 0].min(), allp[:, 0].max(), allp[:, 1].min())
     ids, xs, zs, bodies = [], [], [], []
     for poly, body in zip(solids, body_of_solid):
         lo = poly.min(axis=0)
@@ -211,6 +251,9 @@ def wall_ghosts(solids, body_of_solid, dx, depth):
     body = np.concatenate(bodies)
     ids, first = np.unique(ids, return_index=True)
     x, z, body = x[first], z[first], body[first]
+    segments = wet_segments(segments, solids, wet_box, dx)
+    if len(segments) == 0:
+        return wall_ghosts([], [], dx, depth)
     foot, ds, _ = nearest_on_segments(x, z, segments)
     keep = ds < depth
     ids, x, z, body, foot, ds = ids[keep], x[keep], z[keep], body[keep], foot[keep], ds[keep]

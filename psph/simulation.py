@@ -133,8 +133,10 @@ class Simulation:
         self.id, self.x, self.z = geometry.fluid_lattice(regions, self.solids, self.dx)
         if len(self.x) == 0:
             raise SimulationError("the fluid regions contain no particle at this dx")
+        extent = np.concatenate(regions + self.solids)
+        wet_box = (extent[:, 0].min(), extent[:, 0].max(), extent[:, 1].min())
         gh = geometry.wall_ghosts(self.solids, list(range(len(self.solids))), self.dx,
-                                  SUPPORT * self.h)
+                                  SUPPORT * self.h, wet_box=wet_box)
         self.ghosts = gh
         ng = len(gh["x"])
         self.ghost_m = np.full(ng, self.rho0 * self.dx ** 2)
