@@ -64,3 +64,56 @@ def project_damped_cosine(t, y, omega, gamma=0.0):
     coef, model = _linear_part(np.asarray(t, float), np.asarray(y, float), omega, gamma)
     return {"amplitude": float(np.hypot(coef[0], coef[1])), "offset": float(coef[2]),
             "rms": float(np.sqrt(np.mean((np.asarray(y) - model) ** 2)))}
+
+
+def hydrostatic_pressure(z, bed, depth, rho0, g, c0):
+    """Exact weakly compressible hydrostatic pressure at height z of a resting column.
+
+    With rho = rho0 + p/c0^2 and dp/dz = -rho g the column of reference depth d (the state
+    :class:`psph.simulation.Simulation` starts from) has
+    p(z) = rho0 c0^2 [(1 + g d/c0^2) exp(-g (z - bed)/c0^2) - 1].
+    """
+    e = g / c0 ** 2
+    return rho0 * c0 ** 2 * ((1.0 + e * depth) * np.exp(-e * (np.asarray(z) - bed)) - 1.0)
+
+
+class HydrostaticMonitor:
+    """Drift of a resting tank from its initial state (issue 4's hydrostatic measures).
+
+    Records, at each call, t, the potential-energy drift |E_p - E_p0| / (M g H), the rms
+    pressure error of the particles against :func:`hydrostatic_pressure` in units of
+    rho0 g H, and the mean vertical drift of the particles that started in the top row
+    (per ``zones``: a dict name -> boolean mask over the initial particles, by id).
+    """
+
+    def __init__(self, sim, zones=None):
+        sc = sim.scene
+        self.sim = sim
+        self.H = sc["water"]["depth"]
+        self.bed = sc["water"]["bed"]
+        self.ep0 = sim.diagnostics()["Ep"]
+        self.M = sim.mass0
+        order = np.argsort(sim.id)
+        top = sim.z[order] > sim.z.max() - 0.5 * sim.dx
+        self.ids = sim.id[order]
+        self.z0 = sim.z[order]
+        self.zones = {"surface": top}
+        for name, mask in (zones or {}).items():
+            self.zones[name] = top & mask(sim.x[order], sim.z[order])
+        self.rows = []
+
+    def record(self):
+        sim = self.sim
+        ep = sim.diagnostics()["Ep"]
+        p_ref = hydrostatic_pressure(sim.z, self.bed, self.H, sim.rho0, sim.g, sim.c0)
+        scale = sim.rho0 * sim.g * self.H
+        rms = float(np.sqrt(np.mean((sim.p - p_ref) ** 2))) / scale
+        where = np.searchsorted(self.ids, sim.id)
+        z_now = np.empty_like(self.z0)
+        z_now[where] = sim.z
+        row = {"t": sim.t, "ep_drift": abs(ep - self.ep0) / (self.M * sim.g * self.H),
+               "p_rms": rms, "umax": sim.diagnostics()["umax"] / np.sqrt(sim.g * self.H)}
+        for name, mask in self.zones.items():
+            row[f"dz_{name}"] = float(np.mean(z_now[mask] - self.z0[mask])) / self.H
+        self.rows.append(row)
+        return row

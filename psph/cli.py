@@ -22,7 +22,7 @@ def _threads_for(scene, ranks):
 
 def _describe(sim, scene, ranks, threads):
     nf = sim.reducer.sum(len(sim.x))
-    ng = len(sim.ghosts["x"])
+    ng = sim.n_ghosts
     t_end = scene["time"]["t_end"]
     dt0 = sim.cfl * sim.h / sim.c0
     return {

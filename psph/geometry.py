@@ -143,11 +143,26 @@ def inside_any(px, pz, polygons):
     return inside
 
 
-def fluid_lattice(regions, solids, dx):
+def _in_window(x, window):
+    """Nodes a rank builds: ``window[0] <= x < window[1]`` (everything when None)."""
+    if window is None:
+        return np.ones(len(x), dtype=bool)
+    return (x >= window[0]) & (x < window[1])
+
+
+def _clip(lo, hi, window):
+    if window is None:
+        return lo, hi
+    return max(lo, window[0]), min(hi, window[1])
+
+
+def fluid_lattice(regions, solids, dx, window=None):
     """Lattice nodes inside any fluid region and outside every solid.
 
     Nodes closer than dx/2 (less a small tolerance) to a solid boundary are dropped so that no
-    particle starts nearer to a wall than the lattice spacing allows.
+    particle starts nearer to a wall than the lattice spacing allows.  With ``window =
+    (xlo, xhi)`` only the nodes with xlo <= x < xhi are built (a rank's slab): the ids and
+    positions are those of the whole lattice, restricted.
 
     Returns ``(ids, x, z)``, sorted by id.
     """
@@ -156,8 +171,11 @@ def fluid_lattice(regions, solids, dx):
     for poly in regions:
         lo = poly.min(axis=0)
         hi = poly.max(axis=0)
-        ii, kk, x, z = lattice_in_box(lo[0], hi[0], lo[1], hi[1], dx)
-        keep = points_in_polygon(x, z, poly)
+        xa, xb = _clip(lo[0], hi[0], window)
+        if xa > xb:
+            continue
+        ii, kk, x, z = lattice_in_box(xa, xb, lo[1], hi[1], dx)
+        keep = points_in_polygon(x, z, poly) & _in_window(x, window)
         if solids:
             keep &= ~inside_any(x, z, solids)
         ii, kk, x, z = ii[keep], kk[keep], x[keep], z[keep]
@@ -206,7 +224,7 @@ def wet_segments(segments, solids, box, dx):
     return segments[keep]
 
 
-def wall_ghosts(solids, body_of_solid, dx, depth, wet_box=None):
+def wall_ghosts(solids, body_of_solid, dx, depth, wet_box=None, window=None):
     """Ghost particles filling every solid within ``depth`` of the union's boundary.
 
     Parameters
@@ -220,6 +238,8 @@ def wall_ghosts(solids, body_of_solid, dx, depth, wet_box=None):
     wet_box : (xmin, xmax, zmin), optional
         The region fluid can reach (:func:`wet_segments`); default: the solids' extent.
         Ghosts fill the layer behind the wet faces only and mirror through the nearest one.
+    window : (xlo, xhi), optional
+        Build only the ghosts with xlo <= x < xhi (a rank's slab and its halo).
 
     Returns
     -------
@@ -239,12 +259,17 @@ def wall_ghosts(solids, body_of_solid, dx, depth, wet_box=None):
     for poly, body in zip(solids, body_of_solid):
         lo = poly.min(axis=0)
         hi = poly.max(axis=0)
-        ii, kk, x, z = lattice_in_box(lo[0], hi[0], lo[1], hi[1], dx)
-        keep = points_in_polygon(x, z, poly)
+        xa, xb = _clip(lo[0], hi[0], window)
+        if xa > xb:
+            continue
+        ii, kk, x, z = lattice_in_box(xa, xb, lo[1], hi[1], dx)
+        keep = points_in_polygon(x, z, poly) & _in_window(x, window)
         ids.append(lattice_id(ii[keep], kk[keep]))
         xs.append(x[keep])
         zs.append(z[keep])
         bodies.append(np.full(keep.sum(), body, dtype=np.int64))
+    if not ids:
+        return wall_ghosts([], [], dx, depth)
     ids = np.concatenate(ids)
     x = np.concatenate(xs)
     z = np.concatenate(zs)

@@ -133,10 +133,15 @@ SCHEMA = {
         "bed": (_num(), 0.0, "m", "z of the flume bottom; the still-water level is bed + depth"),
     },
     "initial": {
-        "type": (_choice("hydrostatic", "standing_wave"), "hydrostatic", "", "initial state of the fluid"),
+        "type": (_choice("hydrostatic", "standing_wave", "rotation"), "hydrostatic", "", "initial state of the fluid"),
         "amplitude": (_num(0.0), 0.0, "m", "standing_wave: amplitude a of eta = a cos k(x - x0)"),
         "mode": (_num(1, integer=True), 1, "", "standing_wave: mode n, k = n pi / tank length"),
         "tank": (_interval, None, "m", "standing_wave: [x0, x1] of the tank (default: the fluid's extent)"),
+        "omega": (_num(), 0.0, "1/s", "rotation: angular velocity of a rigid rotation about the fluid's centroid"),
+    },
+    "parallel": {
+        "rebalance_every": (_num(0, integer=True), 100, "steps", "steps between load-balance checks (0: never)"),
+        "imbalance": (_num(1.0, lo_open=True), 1.1, "", "re-cut slabs when max/mean particles per rank exceeds this"),
     },
     "output": {
         "dir": (_str, "", "", "output directory (default runs/<scene name>); --out overrides"),

@@ -17,10 +17,12 @@ import numpy as np
 from . import geometry
 from .kernels import diffusion as kdiff
 from .kernels.kernel import H_OVER_DX, SUPPORT
-from .kernels.mls import mls_interpolate
+from .kernels.mls import N_MATRIX, mls_interpolate, mls_moments, mls_solve
 from .kernels.neighbours import bin_particles, cell_size, grid_for
 from .kernels.rates import fluid_rates
 from .kernels.walls import fill_ghosts
+from .parallel.decomposition import balanced_cuts, imbalance, slab_bounds, uniform_cuts
+from .parallel.halo import SlabNeighbours
 from .parallel.reducer import Reducer, world
 
 
@@ -103,8 +105,33 @@ class Gauges:
         return p - rho0 * g * np.maximum(self.swl - self.z, 0.0)
 
 
+#: Halo width in units of h: 3h pair reach + 6h ghost-to-node mirror + 3h node support + 3h
+#: for the neighbours' renormalised gradients, plus 1h for motion within a step.
+HALO_H = 5 * SUPPORT + 1.0
+#: Ghosts a rank keeps: within this many h of its slab (3h pair reach + 3h gradient reach + 1h).
+GHOST_H = 2 * SUPPORT + 1.0
+
+
+def _split_id(ids):
+    """int64 ids as two exactly representable float64 rows (for packed transfers)."""
+    ids = np.asarray(ids, dtype=np.int64)
+    return (ids >> 26).astype(np.float64), (ids & ((1 << 26) - 1)).astype(np.float64)
+
+
+def _join_id(hi, lo):
+    return (hi.astype(np.int64) << 26) | lo.astype(np.int64)
+
+
 class Simulation:
-    """A scene's particles, ghosts and gauges, and the RK4 loop that advances them."""
+    """A rank's slab of the flume: its particles, ghosts and gauges, and the RK4 loop.
+
+    With one rank the slab is the whole flume.  Particles carry global lattice ids, so any
+    rank count builds the same particles; ``slabs`` (:class:`SlabNeighbours`) moves halo
+    copies at every stage and migrating particles after every step.
+    """
+
+    #: per-particle arrays that travel with a particle
+    PARTICLE_FIELDS = ("x", "z", "u", "w", "rho", "m", "beta")
 
     def __init__(self, scene, comm=None):
         self.scene = scene
@@ -127,16 +154,76 @@ class Simulation:
         self.delta = num["delta"]
         self.cell = cell_size(self.h)
 
-        regions = [_polygon(f) for f in scene["fluid"]]
+        self.regions = [_polygon(f) for f in scene["fluid"]]
         self.solids = [_polygon(s) for s in scene["solid"]]
         self.structures = [p for p, s in zip(self.solids, scene["solid"]) if s["structure"]]
-        self.id, self.x, self.z = geometry.fluid_lattice(regions, self.solids, self.dx)
-        if len(self.x) == 0:
+        extent = np.concatenate(self.regions + self.solids)
+        self.wet_box = (extent[:, 0].min(), extent[:, 0].max(), extent[:, 1].min())
+        # room above for run-up and splashes; a particle beyond the box is an escape
+        span_z = extent[:, 1].max() - extent[:, 1].min()
+        self.box = (extent[:, 0].min() - self.cell, extent[:, 0].max() + self.cell,
+                    extent[:, 1].min() - self.cell,
+                    extent[:, 1].max() + max(span_z, 4 * self.cell))
+
+        self.halo_width = HALO_H * self.h
+        cuts = self._initial_cuts()
+        self.slabs = SlabNeighbours(self.comm, cuts, self.halo_width)
+        self._check_slab_widths(cuts)
+        self.id, self.x, self.z = geometry.fluid_lattice(
+            self.regions, self.solids, self.dx, window=(self.slabs.lo, self.slabs.hi))
+        n_global = self.reducer.sum(len(self.x))
+        if n_global == 0:
             raise SimulationError("the fluid regions contain no particle at this dx")
-        extent = np.concatenate(regions + self.solids)
-        wet_box = (extent[:, 0].min(), extent[:, 0].max(), extent[:, 1].min())
+        self._initial_state()
+        self._build_local()
+        self.beta = beta_field(scene, self.x, self.z, self.structures, self.h)
+        self.gauges = Gauges(scene, self.dx)
+        self.t = 0.0
+        self.step_count = 0
+        self.dt = 0.0
+        self.dt_sum = 0.0
+        self.pair_count = 0
+        self.rebalances = 0
+        self.mass0 = self.reducer.sum(float(self.m.sum()))
+        self._pack = np.empty((len(self.PARTICLE_FIELDS), 0))
+        self.slabs.plan(self.x)
+
+    # ------------------------------------------------------------------ decomposition
+    def _initial_cuts(self):
+        """Slab faces with equal fluid counts: each rank counts the lattice columns of a
+        provisional equal-width slab, the counts are summed, and the faces placed on columns.
+        """
+        size = self.reducer.size
+        x0, x1 = self.wet_box[0], self.wet_box[1]
+        provisional = uniform_cuts(x0, x1, size)
+        lo, hi = slab_bounds(provisional, self.reducer.rank)
+        _, x, _ = geometry.fluid_lattice(self.regions, self.solids, self.dx, window=(lo, hi))
+        edges = self._column_edges()
+        counts = np.histogram(np.clip(x, edges[0], edges[-1]), bins=edges)[0].astype(np.float64)
+        return balanced_cuts(edges, self.reducer.sum(counts), size)
+
+    def _column_edges(self):
+        """Lattice column edges (multiples of dx) spanning the flume."""
+        i0 = math.floor(self.box[0] / self.dx)
+        i1 = math.ceil(self.box[1] / self.dx)
+        return np.arange(i0, i1 + 1) * self.dx
+
+    def _check_slab_widths(self, cuts):
+        inner = np.diff(cuts[1:-1])
+        if len(inner) and inner.min() < self.halo_width:
+            width = float(self.box[1] - self.box[0])
+            most = max(int(width / self.halo_width), 1)
+            raise SimulationError(
+                f"ranks: {self.reducer.size} slabs are too many for this flume: an inner slab "
+                f"is {inner.min():.4g} m wide, less than the halo width {self.halo_width:.4g} m "
+                f"(16 h); use at most about {most} ranks at dx = {self.dx}")
+
+    def _build_local(self):
+        """This rank's ghosts (its slab widened by GHOST_H h) and its cell grid."""
+        reach = GHOST_H * self.h
+        window = (self.slabs.lo - reach, self.slabs.hi + reach)
         gh = geometry.wall_ghosts(self.solids, list(range(len(self.solids))), self.dx,
-                                  SUPPORT * self.h, wet_box=wet_box)
+                                  SUPPORT * self.h, wet_box=self.wet_box, window=window)
         self.ghosts = gh
         ng = len(gh["x"])
         self.ghost_m = np.full(ng, self.rho0 * self.dx ** 2)
@@ -144,28 +231,70 @@ class Simulation:
         self.ghost_ww = np.zeros(ng)
         self.ghost_awx = np.zeros(ng)
         self.ghost_awz = np.zeros(ng)
-        self._initial_state()
-        self.beta = beta_field(scene, self.x, self.z, self.structures, self.h)
-        self.ghost_beta = beta_field(scene, gh["x"], gh["z"], self.structures, self.h)
-        self.gauges = Gauges(scene, self.dx)
+        self.ghost_beta = beta_field(self.scene, gh["x"], gh["z"], self.structures, self.h)
+        self.ghost_owned = (gh["x"] >= self.slabs.lo) & (gh["x"] < self.slabs.hi)
+        xa = max(self.box[0], self.slabs.lo - self.halo_width - self.cell)
+        xb = min(self.box[1], self.slabs.hi + self.halo_width + self.cell)
+        self.grid = grid_for(np.array([xa, xb]), np.array(self.box[2:]), self.cell)
 
-        allx = np.concatenate([self.x, gh["x"], *[p[:, 0] for p in self.solids]])
-        allz = np.concatenate([self.z, gh["z"], *[p[:, 1] for p in self.solids]])
-        # room above for run-up and splashes; a particle beyond the box is an escape
-        span_z = allz.max() - allz.min()
-        self.box = (allx.min() - self.cell, allx.max() + self.cell,
-                    allz.min() - self.cell, allz.max() + max(span_z, 4 * self.cell))
-        self.grid = grid_for(np.array(self.box[:2]), np.array(self.box[2:]), self.cell)
-        self.t = 0.0
-        self.step_count = 0
-        self.dt = 0.0
-        self.dt_sum = 0.0
-        self.pair_count = 0
-        self.mass0 = self.reducer.sum(float(self.m.sum()))
+    @property
+    def n_ghosts(self):
+        """Ghosts of the whole flume (each counted by the rank whose slab holds it)."""
+        return self.reducer.sum(int(self.ghost_owned.sum()))
+
+    def _packed(self):
+        """The particle fields packed as rows (persistent buffer) for transfers."""
+        n = len(self.x)
+        if self._pack.shape[1] != n:
+            self._pack = np.empty((len(self.PARTICLE_FIELDS), n))
+        for row, name in enumerate(self.PARTICLE_FIELDS):
+            self._pack[row] = getattr(self, name)
+        return self._pack
+
+    def _unpack(self, columns):
+        for row, name in enumerate(self.PARTICLE_FIELDS):
+            setattr(self, name, np.ascontiguousarray(columns[row]))
+
+    def _all_columns(self):
+        hi, lo = _split_id(self.id)
+        return np.vstack([self._packed(), hi[None], lo[None]])
+
+    def _set_all(self, columns):
+        nf = len(self.PARTICLE_FIELDS)
+        self._unpack(columns[:nf])
+        self.id = _join_id(columns[nf], columns[nf + 1])
+
+    def migrate(self):
+        """Hand particles that crossed a face to the neighbour (ids and all fields travel)."""
+        cols = self._all_columns()
+        keep, arrived = self.slabs.migrate(self.x, cols)
+        self._set_all(np.concatenate([cols[:, keep], arrived], axis=1))
+        self.slabs.plan(self.x)
+
+    def rebalance(self, force=False):
+        """Re-cut the slab faces by particle count when max/mean exceeds ``parallel.imbalance``.
+
+        Returns True when the faces moved.  Ghosts and the grid are rebuilt for the new slab.
+        """
+        counts = self.comm.allgather(len(self.x))
+        if not force and imbalance(counts) <= self.scene["parallel"]["imbalance"]:
+            return False
+        edges = self._column_edges()
+        local = np.histogram(np.clip(self.x, edges[0], edges[-1]), bins=edges)[0]
+        cuts = balanced_cuts(edges, self.reducer.sum(local.astype(np.float64)),
+                             self.reducer.size)
+        self._check_slab_widths(cuts)
+        cols = self.slabs.redistribute(self.x, self._all_columns(), cuts)
+        self._set_all(cols)
+        self._build_local()
+        self.slabs.plan(self.x)
+        self.rebalances += 1
+        return True
 
     # ------------------------------------------------------------------ set-up
     def _initial_state(self):
-        """Fluid at rest (hydrostatic) or a linear standing wave, in weakly compressible balance.
+        """Fluid at rest (hydrostatic), a linear standing wave, or a rigid rotation, in weakly
+        compressible balance.
 
         The lattice is the *reference* (incompressible) configuration; a particle at reference
         height zeta above the bed carries m = rho0 V0 and the hydrostatic pressure
@@ -178,11 +307,14 @@ class Simulation:
         d + eta, eta = a cos k(x - x0), and the linear dynamic pressure
         rho0 g a cosh(k zeta)/cosh(kd) cos k(x - x0) is added (it replaces the head rho0 g eta
         of the raised surface, so p vanishes at the free surface to first order).
+        The rotation (u, w) = omega (-(z - z_c), x - x_c) about the fluid's centroid is a
+        kinematic test state (particles cross slab faces both ways); it adds no pressure.
         """
         sc = self.scene
         d = sc["water"]["depth"]
         bed = sc["water"]["bed"]
         n = len(self.x)
+        r = self.reducer
         self.u = np.zeros(n)
         self.w = np.zeros(n)
         vol = np.full(n, self.dx ** 2)
@@ -190,8 +322,10 @@ class Simulation:
         zeta = self.z - bed
         p_dyn = np.zeros(n)
         if ini["type"] == "standing_wave":
-            x0, x1 = ini["tank"] or [float(self.x.min() - 0.5 * self.dx),
-                                     float(self.x.max() + 0.5 * self.dx)]
+            x0, x1 = ini["tank"] or [r.min(float(self.x.min()) if n else math.inf)
+                                     - 0.5 * self.dx,
+                                     r.max(float(self.x.max()) if n else -math.inf)
+                                     + 0.5 * self.dx]
             k = ini["mode"] * math.pi / (x1 - x0)
             a = ini["amplitude"]
             eta = a * np.cos(k * (self.x - x0))
@@ -200,40 +334,63 @@ class Simulation:
             vol *= stretch
             p_dyn = (self.rho0 * self.g * a * np.cosh(k * zeta) / math.cosh(k * d)
                      * np.cos(k * (self.x - x0)))
+        elif ini["type"] == "rotation":
+            count = r.sum(n)
+            xc = r.sum(float(self.x.sum())) / count
+            zc = r.sum(float(self.z.sum())) / count
+            self.u = -ini["omega"] * (self.z - zc)
+            self.w = ini["omega"] * (self.x - xc)
         p_hyd = self.rho0 * self.g * (d - zeta)
         if self.g > 0:
             e = self.g / self.c0 ** 2
             self.z = bed + np.log((1 + e * d) / (1 + e * (d - zeta))) / e
         else:
             self.z = bed + zeta
+            p_hyd = np.zeros(n)
         p = p_hyd + p_dyn
         self.rho = self.rho0 + p / self.c0 ** 2
         self.m = self.rho0 * vol
 
     # ------------------------------------------------------------------ evaluation
     def _sources(self, x, z, u, w, rho):
-        """Bin fluid + ghosts, fill the ghosts from their nodes, return sorted source arrays."""
-        nf = len(x)
+        """Exchange the halo, bin owned + halo fluid + ghosts, fill the ghosts from their
+        nodes; returns the sorted source arrays (a dict).
+
+        ``x, z, u, w, rho`` are the owned particles' (stage) state; collective over ranks.
+        """
+        nown = len(x)
+        pack = self._packed()
+        pack[0], pack[1], pack[2], pack[3], pack[4] = x, z, u, w, rho
+        halo = self.slabs.exchange(pack)
+        nh = halo.shape[1]
+        nf = nown + nh
         gh = self.ghosts
         ng = len(gh["x"])
         xmin, zmin, ncx, ncz = self.grid
-        allx = np.concatenate([x, gh["x"]])
-        allz = np.concatenate([z, gh["z"]])
+        allx = np.concatenate([x, halo[0], gh["x"]])
+        allz = np.concatenate([z, halo[1], gh["z"]])
         order, cell_start, cell_of = bin_particles(allx, allz, xmin, zmin, self.cell, ncx, ncz)
-        p = self.c0 ** 2 * (rho - self.rho0)
+        rho_f = np.concatenate([rho, halo[4]])
+        p_f = self.c0 ** 2 * (rho_f - self.rho0)
         kind = np.concatenate([np.zeros(nf, np.int8), np.ones(ng, np.int8)])
+        # gauges sum over owned particles only; the ranks' moments are added afterwards
+        kind_own = np.concatenate([np.zeros(nown, np.int8), np.ones(nh + ng, np.int8)])
         s = {
             "x": allx[order], "z": allz[order], "kind": kind[order],
+            "kind_own": kind_own[order], "nown": nown, "nfluid": nf,
             "order": order, "cell_start": cell_start, "cell_of": cell_of,
+            "beta_halo": halo[6].copy(),
         }
         # fluid values in sorted order; ghost slots are filled after the MLS step
         vals = np.zeros((3, nf + ng))
-        vals[0, :nf] = p
-        vals[1, :nf] = u
-        vals[2, :nf] = w
+        vals[0, :nf] = p_f
+        vals[1, :nown] = u
+        vals[1, nown:nf] = halo[2]
+        vals[2, :nown] = w
+        vals[2, nown:nf] = halo[3]
         vals = vals[:, order]
-        rho_all = np.concatenate([rho, np.full(ng, self.rho0)])
-        m_all = np.concatenate([self.m, self.ghost_m])
+        rho_all = np.concatenate([rho_f, np.full(ng, self.rho0)])
+        m_all = np.concatenate([self.m, halo[5], self.ghost_m])
         srho = rho_all[order]
         sm = m_all[order]
         inv = np.empty(nf + ng, dtype=np.int64)
@@ -265,7 +422,7 @@ class Simulation:
         s["rho"] = srho
         s["V"] = sm / srho
         s["vals"] = vals
-        s["fluid_p"] = p
+        s["fluid_p"] = p_f[:nown]
         return s
 
     def _rates(self, x, z, u, w, rho, s):
@@ -290,7 +447,7 @@ class Simulation:
         if self.mode == kdiff.NONE:
             return D
         nall = len(s["x"])
-        sbeta = np.concatenate([self.beta, self.ghost_beta])[s["order"]]
+        sbeta = np.concatenate([self.beta, s["beta_halo"], self.ghost_beta])[s["order"]]
         sgx = np.zeros(nall)
         sgz = np.zeros(nall)
         if self.mode == kdiff.MORRIS and np.any(sbeta > 0):
@@ -335,15 +492,23 @@ class Simulation:
         return dt
 
     def _reorder(self):
-        """Sort fluid particles by cell so the pair loops walk memory in order."""
+        """Sort owned particles by cell so the pair loops walk memory in order."""
         xmin, zmin, ncx, ncz = self.grid
         order, _, _ = bin_particles(self.x, self.z, xmin, zmin, self.cell, ncx, ncz)
-        for name in ("id", "x", "z", "u", "w", "rho", "m", "beta"):
+        for name in ("id",) + self.PARTICLE_FIELDS:
             setattr(self, name, getattr(self, name)[order])
 
     def step(self, t_stop=None):
-        """Advance one RK4 step; returns the sources of the start-of-step state."""
+        """Advance one RK4 step; returns the sources of the start-of-step state.
+
+        Collective: every rank calls it.  Afterwards particles that crossed a face have
+        migrated, and every ``parallel.rebalance_every`` steps the faces may be re-cut.
+        """
+        if self.diffusion == "HY":
+            # beta is a field of position: particles carry the value of where they are
+            self.beta = beta_field(self.scene, self.x, self.z, self.structures, self.h)
         self._reorder()
+        self.slabs.plan(self.x)
         x0, z0, u0, w0, r0 = self.x, self.z, self.u, self.w, self.rho
         s = self._sources(x0, z0, u0, w0, r0)
         k1 = self._rates(x0, z0, u0, w0, r0, s)
@@ -373,6 +538,10 @@ class Simulation:
         self.dt_sum += dt
         self.step_count += 1
         self._check_state()
+        self.migrate()
+        every = self.scene["parallel"]["rebalance_every"]
+        if every and self.step_count % every == 0:
+            self.rebalance()
         return s
 
     def _check_state(self):
@@ -406,18 +575,24 @@ class Simulation:
     def sample_gauges(self, s=None):
         """Pressure p at every gauge point from the sorted sources ``s`` (current state if None).
 
-        The MLS moments of a gauge near a slab face need a halo; in one process they are exact.
+        Each rank sums the MLS moments of the particles it owns; the sums are added across
+        ranks and solved (:func:`psph.kernels.mls.mls_solve`), so a gauge whose support
+        straddles a slab face gets exactly the one-rank answer, up to summation order.
+        Collective.
         """
-        if len(self.gauges.x) == 0:
+        nq = len(self.gauges.x)
+        if nq == 0:
             return np.zeros(0)
         if s is None:
             s = self._sources(self.x, self.z, self.u, self.w, self.rho)
-        out = np.empty((1, len(self.gauges.x)))
-        status = np.empty(len(self.gauges.x), dtype=np.int64)
+        mom = np.empty((nq, N_MATRIX + 3))
         xmin, zmin, ncx, ncz = self.grid
-        mls_interpolate(self.gauges.x, self.gauges.z, s["x"], s["z"], s["V"], s["kind"],
-                        s["vals"][:1], xmin, zmin, self.cell, ncx, s["cell_start"], self.h, out,
-                        status)
+        mls_moments(self.gauges.x, self.gauges.z, s["x"], s["z"], s["V"], s["kind_own"],
+                    s["vals"][:1], xmin, zmin, self.cell, ncx, s["cell_start"], self.h, mom)
+        mom = self.reducer.sum(mom)
+        out = np.empty((1, nq))
+        status = np.empty(nq, dtype=np.int64)
+        mls_solve(mom, out, status)
         return out[0]
 
     def diagnostics(self):
@@ -439,11 +614,31 @@ class Simulation:
         return self.reducer.sum(int(geometry.inside_any(self.x, self.z, self.solids).sum())
                                 if self.solids else 0)
 
+    def gather_particles(self, root=0):
+        """All ranks' particles on ``root``, sorted by global id (None on other ranks).
 
-def run_loop(sim, t_end, on_gauges=None, on_progress=None, progress_s=5.0, gauge_dt=0.0):
+        Returns a dict of arrays: ``id`` and :data:`PARTICLE_FIELDS`, plus ``p`` and ``rank``.
+        """
+        local = {"id": self.id, "rank": np.full(len(self.x), self.reducer.rank)}
+        for name in self.PARTICLE_FIELDS:
+            local[name] = getattr(self, name)
+        parts = self.comm.gather(local, root=root)
+        if parts is None:
+            return None
+        out = {k: np.concatenate([p[k] for p in parts]) for k in local}
+        order = np.argsort(out["id"], kind="stable")
+        out = {k: v[order] for k, v in out.items()}
+        out["p"] = self.c0 ** 2 * (out["rho"] - self.rho0)
+        return out
+
+
+def run_loop(sim, t_end, on_gauges=None, on_progress=None, progress_s=5.0, gauge_dt=0.0,
+             on_step=None):
     """Advance ``sim`` to ``t_end``, sampling gauges every ``gauge_dt`` (0: every step).
 
-    ``on_gauges(t, p)`` receives each sample; ``on_progress(info)`` a dict on the cadence.
+    ``on_gauges(t, p)`` receives each sample; ``on_progress(info)`` a dict on the cadence;
+    ``on_step(sim)`` is called after every step.  Collective: the sampling decision depends
+    only on simulated time, which every rank shares.
     """
     t_wall0 = time.perf_counter()
     last = t_wall0
@@ -458,6 +653,8 @@ def run_loop(sim, t_end, on_gauges=None, on_progress=None, progress_s=5.0, gauge
             p_g = sim.sample_gauges(s)
             on_gauges(sim.t - sim.dt, p_g)
             next_gauge += gauge_dt if gauge_dt > 0 else 0.0
+        if on_step is not None:
+            on_step(sim)
         now = time.perf_counter()
         if on_progress is not None and now - last >= progress_s:
             last = now

@@ -15,9 +15,14 @@ the free surface, in a corner, behind a droplet):
 * ``MLS_SHEPARD`` (1): zeroth order, f = sum W V f / sum W V, when the sum of weights
   sum W V >= ``SHEPARD_MIN`` (a few per cent of a full support);
 * ``MLS_EMPTY`` (2): no usable neighbours; the value is 0 (pressure zero, fluid at rest).
+
+The work is split in two so that a point near a slab face is exact in parallel: every rank
+sums the moments of its own particles (:func:`mls_moments`), the sums are added across ranks,
+and :func:`mls_solve` turns them into values.  :func:`mls_interpolate` does both in one rank.
 """
 import math
 
+import numpy as np
 from numba import njit, prange
 
 from .kernel import SUPPORT, kernel_constant
@@ -52,23 +57,20 @@ def _inv3_sym(a, b, c, d, e, f):
     return A * inv, B * inv, Cc * inv, D * inv, E * inv, F * inv, det
 
 
+#: Columns of a moment row: M's six entries, then (sum wv f, sum wv px f, sum wv pz f) per field.
+N_MATRIX = 6
+
+
 # no fastmath: numba would compile the inlined cell_coords with the caller's flags and could
 # place a query on a cell boundary one cell away from where bin_particles put a particle
 @njit(parallel=True, cache=True)
-def mls_interpolate(qx, qz, sx, sz, sV, skind, fields, xmin, zmin, cell, ncx, cell_start, h,
-                    out, status):
-    """Interpolate ``fields`` (float64[nfield, ns], sorted-source order) at the query points.
+def mls_moments(qx, qz, sx, sz, sV, skind, fields, xmin, zmin, cell, ncx, cell_start, h, mom):
+    """MLS moment sums at the query points over the sources with ``skind == 0``.
 
-    Only sources with ``skind == 0`` (fluid, including halo fluid) contribute.
-
-    Parameters
-    ----------
-    qx, qz : float64[nq]
-        Query points.
-    out : float64[nfield, nq]
-        Interpolated values (output).
-    status : int64[nq]
-        MLS_LINEAR, MLS_SHEPARD or MLS_EMPTY per point (output).
+    With P_j = [1, px, pz] = [1, (x_j - x0)/h, (z_j - z0)/h] and wv = W_j V_j, row q of
+    ``mom`` (float64[nq, 6 + 3 nfield]) receives the upper triangle of M = sum wv P P^T
+    (m00, m01, m02, m11, m12, m22) and, for each field f, sum wv P f_j.  Moments add across
+    disjoint source sets, which is what makes the parallel gauge exact.
     """
     nq = qx.shape[0]
     nfield = fields.shape[0]
@@ -79,14 +81,9 @@ def mls_interpolate(qx, qz, sx, sz, sV, skind, fields, xmin, zmin, cell, ncx, ce
     for q in prange(nq):
         x0 = qx[q]
         z0 = qz[q]
+        for c in range(mom.shape[1]):
+            mom[q, c] = 0.0
         cx, cz = cell_coords(x0, z0, xmin, zmin, cell, ncx, ncz)
-        # moments in units scaled by h so the condition estimate is dimensionless
-        m00 = 0.0
-        m01 = 0.0
-        m02 = 0.0
-        m11 = 0.0
-        m12 = 0.0
-        m22 = 0.0
         for dzc in range(-1, 2):
             lo, hi = row_range(cx, cz + dzc, ncx, ncz, cell_start)
             for j in range(lo, hi):
@@ -100,12 +97,36 @@ def mls_interpolate(qx, qz, sx, sz, sV, skind, fields, xmin, zmin, cell, ncx, ce
                 wv = C * math.exp(-r2 / h2) * sV[j]
                 px = rx / h
                 pz = rz / h
-                m00 += wv
-                m01 += wv * px
-                m02 += wv * pz
-                m11 += wv * px * px
-                m12 += wv * px * pz
-                m22 += wv * pz * pz
+                mom[q, 0] += wv
+                mom[q, 1] += wv * px
+                mom[q, 2] += wv * pz
+                mom[q, 3] += wv * px * px
+                mom[q, 4] += wv * px * pz
+                mom[q, 5] += wv * pz * pz
+                for f in range(nfield):
+                    v = wv * fields[f, j]
+                    mom[q, N_MATRIX + 3 * f] += v
+                    mom[q, N_MATRIX + 3 * f + 1] += v * px
+                    mom[q, N_MATRIX + 3 * f + 2] += v * pz
+
+
+@njit(parallel=True, cache=True)
+def mls_solve(mom, out, status):
+    """Values ``out[f, q]`` and ``status[q]`` from summed moments (see :func:`mls_moments`).
+
+    f = a . (sum wv P f) with a = M^-1 e_1 when the reciprocal 1-norm condition number of the
+    h-scaled M is at least ``RCOND_MIN``; else Shepard, a = e_1 / m00, when m00 >=
+    ``SHEPARD_MIN``; else 0 with ``MLS_EMPTY``.
+    """
+    nq = mom.shape[0]
+    nfield = out.shape[0]
+    for q in prange(nq):
+        m00 = mom[q, 0]
+        m01 = mom[q, 1]
+        m02 = mom[q, 2]
+        m11 = mom[q, 3]
+        m12 = mom[q, 4]
+        m22 = mom[q, 5]
         i00, i01, i02, i11, i12, i22, det = _inv3_sym(m00, m01, m02, m11, m12, m22)
         # 1-norm condition estimate: ||M||_1 ||M^-1||_1
         n1 = max(abs(m00) + abs(m01) + abs(m02), abs(m01) + abs(m11) + abs(m12),
@@ -124,25 +145,31 @@ def mls_interpolate(qx, qz, sx, sz, sV, skind, fields, xmin, zmin, cell, ncx, ce
             a2 = 0.0
         else:
             st = MLS_EMPTY
-            for f in range(nfield):
-                out[f, q] = 0.0
-            status[q] = st
-            continue
+            a0 = 0.0
+            a1 = 0.0
+            a2 = 0.0
         for f in range(nfield):
-            out[f, q] = 0.0
-        for dzc in range(-1, 2):
-            lo, hi = row_range(cx, cz + dzc, ncx, ncz, cell_start)
-            for j in range(lo, hi):
-                if skind[j] != 0:
-                    continue
-                rx = sx[j] - x0
-                rz = sz[j] - z0
-                r2 = rx * rx + rz * rz
-                if r2 >= r2max:
-                    continue
-                wv = C * math.exp(-r2 / h2) * sV[j]
-                phi = (a0 + a1 * rx / h + a2 * rz / h) * wv
-                for f in range(nfield):
-                    out[f, q] += phi * fields[f, j]
+            k = N_MATRIX + 3 * f
+            out[f, q] = a0 * mom[q, k] + a1 * mom[q, k + 1] + a2 * mom[q, k + 2]
         status[q] = st
 
+
+def mls_interpolate(qx, qz, sx, sz, sV, skind, fields, xmin, zmin, cell, ncx, cell_start, h,
+                    out, status):
+    """Interpolate ``fields`` (float64[nfield, ns], sorted-source order) at the query points.
+
+    Only sources with ``skind == 0`` (fluid, including halo fluid) contribute; moments and
+    solve in one go (:func:`mls_moments`, :func:`mls_solve`).
+
+    Parameters
+    ----------
+    qx, qz : float64[nq]
+        Query points.
+    out : float64[nfield, nq]
+        Interpolated values (output).
+    status : int64[nq]
+        MLS_LINEAR, MLS_SHEPARD or MLS_EMPTY per point (output).
+    """
+    mom = np.empty((len(qx), N_MATRIX + 3 * fields.shape[0]))
+    mls_moments(qx, qz, sx, sz, sV, skind, fields, xmin, zmin, cell, ncx, cell_start, h, mom)
+    mls_solve(mom, out, status)

@@ -1,0 +1,118 @@
+"""1, 2 and 3 ranks give the same particles and gauges (issue 3's flagship check).
+
+Every parallel run is a subprocess under ``mpiexec`` with a hard timeout, so a rank that
+fails cannot hang the suite; each rank runs one numba thread (2 cores, up to 3 ranks).
+"""
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+BIN = Path(sys.executable).parent
+MPIEXEC = BIN / "mpiexec"
+ADVANCE = ROOT / "tests" / "mpi" / "advance.py"
+ROTATING = ROOT / "tests" / "scenes" / "rotating_patch.toml"
+STEPS = 200
+
+pytestmark = pytest.mark.skipif(not MPIEXEC.exists(), reason="no mpiexec next to the interpreter")
+
+
+def _env():
+    env = dict(os.environ)
+    env["NUMBA_NUM_THREADS"] = "1"
+    env.pop("PSPH_INJECT_FAULT", None)
+    return env
+
+
+def _advance(tmp, scene, ranks, steps=STEPS, extra=()):
+    out = tmp / f"{Path(scene).stem}_{ranks}.npz"
+    cmd = [str(MPIEXEC), "-n", str(ranks), sys.executable, str(ADVANCE), str(scene), str(out),
+           str(steps), *[a for kv in extra for a in ("--set", kv)]]
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=600, env=_env())
+    assert res.returncode == 0, res.stderr[-2000:]
+    return dict(np.load(out))
+
+
+def _same(a, b, tol=1e-9):
+    """Particles equal by global id: each field within tol relative to its scale."""
+    assert np.array_equal(a["id"], b["id"])
+    for k in ("x", "z", "u", "w", "rho", "p"):
+        scale = np.abs(a[k]).max() or 1.0
+        err = np.abs(a[k] - b[k]).max() / scale
+        assert err < tol, f"{k}: relative difference {err:.2e} exceeds {tol}"
+    ga, gb = a["gauges"], b["gauges"]
+    assert ga.shape == gb.shape
+    assert np.abs(ga - gb).max() <= tol * max(np.abs(ga).max(), 1.0)
+
+
+@pytest.fixture(scope="module")
+def tmp(tmp_path_factory):
+    return tmp_path_factory.mktemp("mpi")
+
+
+@pytest.fixture(scope="module")
+def standing(tmp):
+    return {n: _advance(tmp, "standing_wave", n) for n in (1, 2, 3)}
+
+
+@pytest.fixture(scope="module")
+def rotating(tmp):
+    extra = ("parallel.rebalance_every=50", "parallel.imbalance=1.01")
+    return {n: _advance(tmp, ROTATING, n, extra=extra) for n in (1, 2, 3)}
+
+
+@pytest.mark.parametrize("ranks", [2, 3])
+def test_standing_wave_same_on_n_ranks(standing, ranks):
+    """200 RK4 steps of the shipped standing wave (walls, ghosts, MO, wall gauges)."""
+    _same(standing[1], standing[ranks])
+    assert len(standing[ranks]["counts0"]) == ranks
+    assert min(standing[ranks]["counts0"]) > 0
+
+
+@pytest.mark.parametrize("ranks", [2, 3])
+def test_particles_crossing_faces_same_on_n_ranks(rotating, ranks):
+    """A rotating patch (AN, so renormalised gradients cross faces too): particles migrate
+    across every face in both directions, the 3-rank run re-cuts its faces, and the state
+    still equals the 1-rank run's."""
+    r = rotating[ranks]
+    _same(rotating[1], r)
+    assert r["to_right"] > 0 and r["to_left"] > 0
+    if ranks == 3:
+        assert r["rebalances"] >= 1
+
+
+def test_rank_that_raises_stops_the_whole_run(tmp_path):
+    """Rank 1 raises at step 3: the job ends (no hang) with rank 1's message, non-zero
+    status, and summary.json records the failure."""
+    env = _env()
+    env["PSPH_INJECT_FAULT"] = "1:3"
+    out = tmp_path / "run"
+    cmd = [str(MPIEXEC), "-n", "2", str(BIN / "psph"), "run", "standing_wave", "--out", str(out),
+           "--set", "time.t_end=0.05"]
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=120, env=env)
+    assert res.returncode != 0
+    assert "rank 1" in res.stderr and "injected fault" in res.stderr
+    status = json.loads((out / "summary.json").read_text())["status"]
+    assert status.startswith("failed: rank 1")
+
+
+def test_psph_run_two_ranks_matches_one(tmp_path):
+    """The CLI end to end: gauges.csv from 2 ranks equals 1 rank's within round-off."""
+    cols = {}
+    for n in (1, 2):
+        out = tmp_path / f"r{n}"
+        cmd = [str(MPIEXEC), "-n", str(n), str(BIN / "psph"), "run", "standing_wave", "--out",
+               str(out), "--set", "time.t_end=0.1"]
+        res = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=_env())
+        assert res.returncode == 0, res.stderr[-2000:]
+        summ = json.loads((out / "summary.json").read_text())
+        assert summ["status"] == "completed" and summ["ranks"] == n
+        assert summ["particles"] == 3200
+        cols[n] = np.loadtxt(out / "gauges.csv", delimiter=",", skiprows=1)
+    assert cols[1].shape == cols[2].shape
+    assert np.abs(cols[1] - cols[2]).max() < 1e-6 * np.abs(cols[1]).max()
