@@ -10,7 +10,7 @@ from . import __version__
 from . import scene as scenes
 from .io.output import GaugeWriter, write_json_atomic
 from .parallel.reducer import world
-from .simulation import Simulation, SimulationError, run_loop
+from .simulation import Simulation, SimulationError, run_loop, stability_warnings
 
 
 def _summary(sim, scene, path, status, wall_s, threads):
@@ -89,6 +89,9 @@ def run_scene(name_or_path, out=None, overrides=(), restart=None, comm=None):
         print(f"psph: warning: {size} ranks x {threads} threads exceed the {cores} cores",
               file=sys.stderr)
     numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+    if rank == 0:
+        for warning in stability_warnings(scene):
+            print(f"psph: warning: {warning}", file=sys.stderr)
     out_dir = Path(out or scene["output"]["dir"] or Path("runs") / scene["scene"]["name"])
     if rank == 0:
         out_dir.mkdir(parents=True, exist_ok=True)

@@ -44,6 +44,18 @@ def sound_speed(scene):
     return 10.0 * max(phys["u_max"], math.sqrt(phys["g"] * scene["water"]["depth"]))
 
 
+def stability_warnings(scene):
+    """Warnings about a scene that will run but may not behave (printed by run and check)."""
+    num = scene["numerics"]
+    out = []
+    if num["diffusion"] in ("AN", "HY"):
+        lo, hi = kdiff.delta_an_range(num["alpha"])
+        if not lo < num["delta"] < hi:
+            out.append(f"numerics.delta = {num['delta']} is outside the stable range of delta_AN "
+                       f"for alpha = {num['alpha']} (eq. 17: {lo:.3g} < delta < {hi:.3g})")
+    return out
+
+
 def beta_field(scene, x, z, structures, h):
     """Per-particle weight beta of the renormalised gradient (MODEL.md section 3).
 

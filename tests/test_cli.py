@@ -85,3 +85,15 @@ def test_blow_up_stops_with_step_time_location_and_keeps_output(tmp_path):
     rows = list(csv.reader(open(out / "gauges.csv")))
     assert len(rows) > 10
     assert all(len(row) == 3 for row in rows)  # no truncated row
+
+
+def test_delta_an_outside_eq17_range_is_warned():
+    """eq. 17 for alpha = 0.01: 3.7e-8 < delta_AN < 0.2198; 0.1 is quiet, 0.5 is warned."""
+    ok = psph("check", "standing_wave", "--set", "numerics.diffusion=AN")
+    assert ok.returncode == 0 and "warning" not in ok.stdout
+    bad = psph("check", "standing_wave", "--set", "numerics.diffusion=AN",
+               "--set", "numerics.delta=0.5")
+    assert bad.returncode == 0
+    assert "numerics.delta = 0.5" in bad.stdout and "eq. 17" in bad.stdout
+    mo = psph("check", "standing_wave", "--set", "numerics.delta=0.5")
+    assert "warning" not in mo.stdout  # the range is AN's (and HY's), not MO's

@@ -116,3 +116,15 @@ def test_psph_run_two_ranks_matches_one(tmp_path):
         cols[n] = np.loadtxt(out / "gauges.csv", delimiter=",", skiprows=1)
     assert cols[1].shape == cols[2].shape
     assert np.abs(cols[1] - cols[2]).max() < 1e-6 * np.abs(cols[1]).max()
+
+
+@pytest.mark.parametrize("ranks", [1, 2, 3])
+def test_halo_exchange_and_migration(ranks):
+    """Synthetic slabs (drawn in tests/mpi/halo_check.py): the halo holds exactly the
+    neighbours' particles within its width, ids travel, migration loses and duplicates
+    nothing.  The script's assertions are collective; the timeout guards against a hang."""
+    cmd = [str(MPIEXEC), "-n", str(ranks), sys.executable, str(ROOT / "tests" / "mpi" /
+                                                              "halo_check.py")]
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=60, env=_env())
+    assert res.returncode == 0, res.stdout + res.stderr[-2000:]
+    assert "OK" in res.stdout

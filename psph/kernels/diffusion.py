@@ -38,6 +38,15 @@ FORMULATIONS = {"none": NONE, "MO": MORRIS, "AN": MORRIS, "HY": MORRIS, "GR": GR
 L_DET_MIN = 0.05
 
 
+def delta_an_range(alpha):
+    """Stable range of delta_AN for the Gaussian kernel (eq. 17, Antuono et al. 2012):
+
+    alpha^3 / 27 < delta_AN < 9 / (2 pi^2) (alpha / 2 + 3 / (2 pi)).
+    Returns ``(low, high)``.
+    """
+    return alpha ** 3 / 27.0, 9.0 / (2.0 * math.pi ** 2) * (alpha / 2.0 + 3.0 / (2.0 * math.pi))
+
+
 @njit(parallel=True, cache=True, fastmath=True)
 def renormalised_gradient(sx, sz, srho, sV, sbeta, scell, ncx, cell_start, h, gx_out, gz_out,
                           ill):
