@@ -89,6 +89,8 @@ def build_parser():
     r.add_argument("--out", help="output directory (overrides output.dir)")
     r.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE",
                    help="override a scene value (repeatable)")
+    r.add_argument("--restart", metavar="DIR",
+                   help="continue from DIR/checkpoint.h5 (output goes to DIR unless --out)")
     r.set_defaults(func=cmd_run)
     c = sub.add_parser("check", help="validate a scene and print what would run")
     c.add_argument("scene")

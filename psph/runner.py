@@ -1,16 +1,20 @@
 """``psph run``: wires a scene, the simulation loop and the output files together."""
+import json
 import os
+import signal
 import sys
 import time
 from pathlib import Path
 
 import numba
+import numpy as np
 
 from . import __version__
 from . import scene as scenes
+from .io.hdf5 import CheckpointError, RunFile, choose_driver, read_checkpoint, write_checkpoint
 from .io.output import GaugeWriter, write_json_atomic
 from .parallel.reducer import world
-from .simulation import Simulation, SimulationError, run_loop, stability_warnings
+from .simulation import Simulation, SimulationError, run_loop, scene_hash, stability_warnings
 
 
 def _summary(sim, scene, path, status, wall_s, threads):
@@ -92,33 +96,96 @@ def run_scene(name_or_path, out=None, overrides=(), restart=None, comm=None):
     if rank == 0:
         for warning in stability_warnings(scene):
             print(f"psph: warning: {warning}", file=sys.stderr)
-    out_dir = Path(out or scene["output"]["dir"] or Path("runs") / scene["scene"]["name"])
+    out_dir = Path(out or restart or scene["output"]["dir"] or Path("runs") / scene["scene"]["name"])
     if rank == 0:
         out_dir.mkdir(parents=True, exist_ok=True)
+    comm.Barrier()
     try:
-        return _run(comm, path, scene, out_dir, threads)
-    except (scenes.SceneError, SimulationError, KeyboardInterrupt):
+        return _run(comm, path, scene, out_dir, threads, restart=restart)
+    except (scenes.SceneError, SimulationError, CheckpointError, KeyboardInterrupt):
         raise  # the same on every rank (set-up checks, voted blow-ups): a clean exit
     except Exception as exc:  # noqa: BLE001 - any failure must stop every rank
         return _abort_run(comm, out_dir, exc)
 
 
-def _run(comm, path, scene, out_dir, threads):
+class _StopSignal:
+    """SIGTERM/SIGINT set a flag; the loop stops at the next step boundary, writes a
+    checkpoint and says so in summary.json (the ranks vote, so they stop together)."""
+
+    def __init__(self):
+        self.name = None
+        self._old = {}
+        for sig in (signal.SIGTERM, signal.SIGINT):
+            try:
+                self._old[sig] = signal.signal(sig, self._handler)
+            except ValueError:  # not the main thread (embedded use): no handler
+                pass
+
+    def _handler(self, signum, frame):
+        self.name = signal.Signals(signum).name
+
+    def restore(self):
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+
+
+def _run(comm, path, scene, out_dir, threads, restart=None):
     rank, size = comm.Get_rank(), comm.Get_size()
     t0 = time.perf_counter()
-    sim = Simulation(scene, comm=comm)
-    writer = GaugeWriter(out_dir / "gauges.csv", sim.gauges.columns()) if rank == 0 else None
+    out = scene["output"]
+    t_end = scene["time"]["t_end"]
+    restart_state = None
+    if restart is not None:
+        restart_state = read_checkpoint(Path(restart) / "checkpoint.h5", comm, scene_hash(scene))
+    sim = Simulation(scene, comm=comm, restart=restart_state)
+    driver = choose_driver(out["hdf5_driver"], comm)
+    t_resume = sim.t if restart is not None else None
+    writer = (GaugeWriter(out_dir / "gauges.csv", sim.gauges.columns(), resume_before=t_resume)
+              if rank == 0 else None)
+    snap_dt = out["snapshot_dt"] or t_end / 20.0
+    meta = {"psph_version": __version__, "scene": json.dumps(scene), "rho0": sim.rho0,
+            "c0": sim.c0, "dx": sim.dx, "h": sim.h, "ranks": size, "hdf5_driver": driver}
+    runfile = None
+    if out["particles"]:
+        runfile = RunFile(out_dir / "run.h5", comm, driver, out["compression"], meta,
+                          sim.gauges.names, resume_before=t_resume)
     summ = _summary(sim, scene, path, "running", 0.0, threads)
     n_fluid = summ["particles"]
     if rank == 0:
         write_json_atomic(out_dir / "summary.json", summ)
         print(f"psph {__version__}: {scene['scene']['name']}: {n_fluid} "
               f"fluid, {summ['ghosts']} ghosts, c0 = {sim.c0:.3f} m/s, "
-              f"{size} rank(s) x {threads} thread(s) -> {out_dir}", flush=True)
+              f"{size} rank(s) x {threads} thread(s), HDF5 {driver} -> {out_dir}"
+              + (f" (restart at t = {sim.t:.6g} s, step {sim.step_count})" if restart else ""),
+              flush=True)
+    clock = {"next_snap": (restart_state[0].get("next_snapshot", sim.t) if restart_state
+                           else 0.0),
+             "next_gauge": restart_state[0].get("next_gauge") if restart_state else None,
+             "last_ckpt": time.perf_counter(), "output_s": 0.0}
+
+    def snapshot():
+        if runfile is None:
+            return
+        t1 = time.perf_counter()
+        runfile.write_snapshot(sim.step_count, sim.t, snapshot_fields(sim))
+        clock["output_s"] += time.perf_counter() - t1
+
+    def checkpoint(next_gauge):
+        t1 = time.perf_counter()
+        state, parts = sim.checkpoint_state()
+        state["next_snapshot"] = clock["next_snap"]
+        state["next_gauge"] = next_gauge if next_gauge is not None else sim.t
+        if writer is not None:
+            writer.fh.flush()
+        write_checkpoint(out_dir / "checkpoint.h5", comm, driver, state, parts)
+        clock["last_ckpt"] = time.perf_counter()
+        clock["output_s"] += time.perf_counter() - t1
 
     def on_gauges(t, p):
+        dp = sim.gauges.dynamic(p, sim.rho0, sim.g)
+        if runfile is not None:
+            runfile.add_gauges(t, p, dp)
         if writer is not None:
-            dp = sim.gauges.dynamic(p, sim.rho0, sim.g)
             row = [v for pair in zip(p, dp) for v in pair]
             writer.write(t, row)
 
@@ -128,25 +195,82 @@ def _run(comm, path, scene, out_dir, threads):
                   f"elapsed {info['elapsed']:.1f} s  ETA {info['eta']:.1f} s  "
                   f"{info['particle_steps_per_s']:.3e} particle-steps/s", flush=True)
 
+    stop = _StopSignal()
+    fault = _fault_hook(rank)
+    every_s = out["checkpoint_wall_s"]
+    max_steps = scene["time"]["max_steps"]
+
+    def on_step(sim_):
+        if fault is not None:
+            fault(sim_)
+        if sim_.t >= clock["next_snap"] - 1e-12 * max(t_end, 1.0):
+            snapshot()
+            clock["next_snap"] += snap_dt
+        due = every_s > 0 and time.perf_counter() - clock["last_ckpt"] >= every_s
+        if max_steps and sim_.step_count >= max_steps:
+            return True  # the same step on every rank
+        votes = sim_.reducer.max_flags([stop.name is not None, due])
+        if votes[1] and not votes[0]:
+            checkpoint(getattr(sim_, "next_gauge", None))
+        return bool(votes[0])
+
+    if restart is None:
+        snapshot()
+        clock["next_snap"] = snap_dt
     status = "completed"
     code = 0
     try:
-        run_loop(sim, scene["time"]["t_end"], on_gauges=on_gauges, on_progress=on_progress,
-                 progress_s=scene["output"]["progress_s"], gauge_dt=scene["output"]["gauge_dt"],
-                 on_step=_fault_hook(rank))
+        wall_loop, next_gauge = run_loop(sim, t_end, on_gauges=on_gauges,
+                                         on_progress=on_progress,
+                                         progress_s=out["progress_s"], gauge_dt=out["gauge_dt"],
+                                         on_step=on_step, next_gauge=clock["next_gauge"])
+        signame = comm.allgather(stop.name)
+        signame = next((s for s in signame if s), None)
+        if signame:
+            checkpoint(next_gauge)
+            status = (f"interrupted: {signame} at step {sim.step_count}, t = {sim.t:.6g} s; "
+                      f"checkpoint.h5 written (psph run SCENE --restart {out_dir})")
+            code = 143 if signame == "SIGTERM" else 130
+            if rank == 0:
+                print(f"psph: {status}", file=sys.stderr, flush=True)
+        else:
+            if max_steps and sim.step_count >= max_steps and sim.t < t_end * (1 - 1e-12):
+                status = (f"stopped: time.max_steps = {max_steps} reached at t = {sim.t:.6g} s; "
+                          f"checkpoint.h5 written")
+            if runfile is not None and runfile.last_step() != sim.step_count:
+                snapshot()  # the final state, whatever the cadence
+            checkpoint(next_gauge)
     except SimulationError as exc:
         status = f"failed: {exc}"
         code = 1
         if rank == 0:
-            print(f"psph: run failed: {exc}", file=sys.stderr)
+            print(f"psph: run failed: {exc} (last good checkpoint and snapshots kept)",
+                  file=sys.stderr)
+    finally:
+        stop.restore()
     wall = time.perf_counter() - t0
     if writer is not None:
         writer.close()
+    if runfile is not None:
+        runfile.close()
     summ = _summary(sim, scene, path, status, wall, threads)
+    summ["output_s"] = clock["output_s"]
+    summ["output_share"] = clock["output_s"] / max(wall, 1e-12)
+    summ["hdf5_driver"] = driver
+    summ["snapshots"] = len(runfile.snapshots) if runfile is not None else 0
     if rank == 0:
         write_json_atomic(out_dir / "summary.json", summ)
         if code == 0:
             print(f"done: {sim.step_count} steps to t = {sim.t:.4f} s in {wall:.1f} s, "
                   f"{summ['particle_steps_per_s']:.3e} particle-steps/s, "
-                  f"mass drift {summ['mass_drift']:.2e}", flush=True)
+                  f"mass drift {summ['mass_drift']:.2e}, output {100 * summ['output_share']:.1f} %",
+                  flush=True)
     return code
+
+
+def snapshot_fields(sim):
+    """This rank's rows of every run.h5 snapshot field."""
+    n = len(sim.x)
+    return {"position": np.stack([sim.x, sim.z], axis=1), "velocity": np.stack([sim.u, sim.w], axis=1),
+            "rho": sim.rho, "p": sim.p, "id": sim.id, "beta": sim.beta,
+            "rank": np.full(n, sim.reducer.rank, dtype=np.int32), "mass": sim.m}

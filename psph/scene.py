@@ -108,6 +108,7 @@ SCHEMA = {
     "time": {
         "t_end": (_num(0.0, lo_open=True), REQUIRED, "s", "simulated end time"),
         "dt_max": (_num(0.0), 0.0, "s", "upper bound on the time step (0: none)"),
+        "max_steps": (_num(0, integer=True), 0, "", "stop after this many steps in all, with a checkpoint (0: none)"),
     },
     "physics": {
         "rho0": (_num(0.0, lo_open=True), 1000.0, "kg/m^3", "reference density"),
@@ -147,6 +148,11 @@ SCHEMA = {
         "dir": (_str, "", "", "output directory (default runs/<scene name>); --out overrides"),
         "gauge_dt": (_num(0.0), 0.0, "s", "gauge sampling interval (0: every step)"),
         "progress_s": (_num(0.0), 5.0, "s", "wall-clock seconds between progress lines"),
+        "particles": (_bool, True, "", "write particle snapshots to run.h5 (+ run.xdmf)"),
+        "snapshot_dt": (_num(0.0), 0.0, "s", "simulated time between snapshots (0: t_end / 20)"),
+        "checkpoint_wall_s": (_num(0.0), 600.0, "s", "wall-clock seconds between checkpoints (0: at the end only)"),
+        "hdf5_driver": (_choice("auto", "mpio", "gather"), "auto", "", "parallel HDF5 (mpio) or gather to rank 0"),
+        "compression": (_choice("none", "gzip"), "none", "", "compression of run.h5 snapshot datasets"),
     },
 }
 

@@ -44,6 +44,18 @@ def sound_speed(scene):
     return 10.0 * max(phys["u_max"], math.sqrt(phys["g"] * scene["water"]["depth"]))
 
 
+def scene_hash(scene):
+    """Fingerprint of what a checkpoint's state depends on: the resolved scene without
+    ``time.t_end``, ``time.max_steps``, ``[output]`` and ``[parallel]`` (those may change on
+    restart)."""
+    import hashlib
+    import json
+    core = {k: v for k, v in scene.items() if k not in ("output", "parallel")}
+    core["time"] = {k: v for k, v in scene["time"].items() if k not in ("t_end", "max_steps")}
+    text = json.dumps(core, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
 def stability_warnings(scene):
     """Warnings about a scene that will run but may not behave (printed by run and check)."""
     num = scene["numerics"]
@@ -145,7 +157,10 @@ class Simulation:
     #: per-particle arrays that travel with a particle
     PARTICLE_FIELDS = ("x", "z", "u", "w", "rho", "m", "beta")
 
-    def __init__(self, scene, comm=None):
+    def __init__(self, scene, comm=None, restart=None):
+        """Build the rank's slab from the scene, or from ``restart = (state, arrays)`` read
+        by :func:`psph.io.hdf5.read_checkpoint` (same ranks: the same rows in the same
+        order, so the continuation is bitwise that of an uninterrupted run)."""
         self.scene = scene
         self.comm = comm if comm is not None else world()
         self.reducer = Reducer(self.comm)
@@ -178,27 +193,64 @@ class Simulation:
                     extent[:, 1].max() + max(span_z, 4 * self.cell))
 
         self.halo_width = HALO_H * self.h
-        cuts = self._initial_cuts()
-        self.slabs = SlabNeighbours(self.comm, cuts, self.halo_width)
-        self._check_slab_widths(cuts)
-        self.id, self.x, self.z = geometry.fluid_lattice(
-            self.regions, self.solids, self.dx, window=(self.slabs.lo, self.slabs.hi))
-        n_global = self.reducer.sum(len(self.x))
-        if n_global == 0:
-            raise SimulationError("the fluid regions contain no particle at this dx")
-        self._initial_state()
-        self._build_local()
-        self.beta = beta_field(scene, self.x, self.z, self.structures, self.h)
-        self.gauges = Gauges(scene, self.dx)
         self.t = 0.0
         self.step_count = 0
         self.dt = 0.0
         self.dt_sum = 0.0
         self.pair_count = 0
         self.rebalances = 0
-        self.mass0 = self.reducer.sum(float(self.m.sum()))
+        if restart is None:
+            cuts = self._initial_cuts()
+            self.slabs = SlabNeighbours(self.comm, cuts, self.halo_width)
+            self._check_slab_widths(cuts)
+            self.id, self.x, self.z = geometry.fluid_lattice(
+                self.regions, self.solids, self.dx, window=(self.slabs.lo, self.slabs.hi))
+            if self.reducer.sum(len(self.x)) == 0:
+                raise SimulationError("the fluid regions contain no particle at this dx")
+            self._initial_state()
+            self.beta = beta_field(scene, self.x, self.z, self.structures, self.h)
+            self.mass0 = self.reducer.sum(float(self.m.sum()))
+        else:
+            self._restore(*restart)
+        self._build_local()
+        self.gauges = Gauges(scene, self.dx)
         self._pack = np.empty((len(self.PARTICLE_FIELDS), 0))
         self.slabs.plan(self.x)
+
+    def _restore(self, state, arrays):
+        """Particles and clock from a checkpoint; the rank's rows when the rank count matches,
+        else the particles of a freshly balanced slab."""
+        size, rank = self.reducer.size, self.reducer.rank
+        counts = list(state["rank_counts"])
+        if len(counts) == size:
+            cuts = np.asarray(state["cuts"], dtype=np.float64)
+            a = int(sum(counts[:rank]))
+            rows = slice(a, a + counts[rank])
+        else:
+            edges = self._column_edges()
+            hist = np.histogram(np.clip(arrays["x"], edges[0], edges[-1]), bins=edges)[0]
+            cuts = balanced_cuts(edges, hist.astype(np.float64), size)
+            lo, hi = slab_bounds(cuts, rank)
+            rows = np.flatnonzero((arrays["x"] >= lo) & (arrays["x"] < hi))
+        self.slabs = SlabNeighbours(self.comm, cuts, self.halo_width)
+        self._check_slab_widths(cuts)
+        for name in ("id",) + self.PARTICLE_FIELDS:
+            setattr(self, name, np.ascontiguousarray(arrays[name][rows]))
+        self.t = float(state["t"])
+        self.step_count = int(state["step"])
+        self.dt_sum = float(state["dt_sum"])
+        self.dt = float(state["dt"])
+        self.mass0 = float(state["mass0"])
+
+    def checkpoint_state(self):
+        """``(state, particles)`` for :func:`psph.io.hdf5.write_checkpoint`."""
+        state = {"t": self.t, "step": self.step_count, "dt_sum": self.dt_sum, "dt": self.dt,
+                 "mass0": self.mass0, "cuts": self.slabs.cuts, "scene_hash": scene_hash(self.scene),
+                 "ranks": self.reducer.size}
+        parts = {"id": self.id}
+        for name in self.PARTICLE_FIELDS:
+            parts[name] = getattr(self, name)
+        return state, parts
 
     # ------------------------------------------------------------------ decomposition
     def _initial_cuts(self):
@@ -645,16 +697,18 @@ class Simulation:
 
 
 def run_loop(sim, t_end, on_gauges=None, on_progress=None, progress_s=5.0, gauge_dt=0.0,
-             on_step=None):
+             on_step=None, next_gauge=None):
     """Advance ``sim`` to ``t_end``, sampling gauges every ``gauge_dt`` (0: every step).
 
     ``on_gauges(t, p)`` receives each sample; ``on_progress(info)`` a dict on the cadence;
-    ``on_step(sim)`` is called after every step.  Collective: the sampling decision depends
-    only on simulated time, which every rank shares.
+    ``on_step(sim)`` is called after every step and stops the loop by returning True (it
+    must return the same on every rank).  Collective: the sampling decision depends only on
+    simulated time, which every rank shares.  ``next_gauge``: time of the first sample
+    (default: now).  Returns ``(wall_s, next_gauge)``.
     """
     t_wall0 = time.perf_counter()
     last = t_wall0
-    next_gauge = sim.t
+    next_gauge = sim.t if next_gauge is None else next_gauge
     nf_global = sim.reducer.sum(len(sim.x))
     steps0 = sim.step_count
     while sim.t < t_end * (1 - 1e-12):
@@ -665,8 +719,9 @@ def run_loop(sim, t_end, on_gauges=None, on_progress=None, progress_s=5.0, gauge
             p_g = sim.sample_gauges(s)
             on_gauges(sim.t - sim.dt, p_g)
             next_gauge += gauge_dt if gauge_dt > 0 else 0.0
-        if on_step is not None:
-            on_step(sim)
+        sim.next_gauge = next_gauge  # a checkpoint taken in on_step records it
+        if on_step is not None and on_step(sim):
+            return time.perf_counter() - t_wall0, next_gauge
         now = time.perf_counter()
         if on_progress is not None and now - last >= progress_s:
             last = now
@@ -678,4 +733,4 @@ def run_loop(sim, t_end, on_gauges=None, on_progress=None, progress_s=5.0, gauge
                          "particle_steps_per_s": rate})
     if on_gauges is not None:
         on_gauges(sim.t, sim.sample_gauges())
-    return time.perf_counter() - t_wall0
+    return time.perf_counter() - t_wall0, next_gauge

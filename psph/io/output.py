@@ -22,9 +22,21 @@ class GaugeWriter:
     Rows already written survive a failed run: the file is only ever appended to.
     """
 
-    def __init__(self, path, columns, flush_every=50):
-        self.fh = open(path, "w", newline="")
-        self.fh.write(",".join(["t"] + list(columns)) + "\n")
+    def __init__(self, path, columns, flush_every=50, resume_before=None):
+        """``resume_before = t``: keep an existing file's rows with time < t and append
+        (a restart from a checkpoint at t drops what the killed run wrote after it)."""
+        path = Path(path)
+        kept = []
+        if resume_before is not None and path.exists():
+            lines = path.read_text().splitlines()
+            kept = [ln for ln in lines[1:] if ln and float(ln.split(",", 1)[0])
+                    < resume_before * (1 - 1e-12) - 1e-300]
+        tmp = path.with_name(path.name + ".tmp")
+        with open(tmp, "w", newline="") as fh:
+            fh.write(",".join(["t"] + list(columns)) + "\n")
+            fh.writelines(ln + "\n" for ln in kept)
+        os.replace(tmp, path)
+        self.fh = open(path, "a", newline="")
         self.flush_every = flush_every
         self.rows = 0
 

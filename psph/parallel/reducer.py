@@ -36,6 +36,13 @@ class Reducer:
             return out
         return self.comm.allreduce(value, op=MPI.SUM)
 
+    def max_flags(self, flags):
+        """Element-wise logical OR of a few booleans over all ranks (one Allreduce)."""
+        local = np.asarray(flags, dtype=np.int32)
+        out = np.empty_like(local)
+        self.comm.Allreduce(local, out, op=MPI.MAX)
+        return [bool(v) for v in out]
+
     def first_error(self, message):
         """Collective: the lowest failing rank's message (or None when every rank is fine).
 
