@@ -1,11 +1,14 @@
 #!/usr/bin/env bash
-# The main job: bootstraps .venv/, runs the demo scene on all cores and makes its plots.
-# Until the MPI slabs and the wave maker land, the demo is the closed-tank standing wave,
-# run as one rank with one numba thread per core.
+# The main job (README Quick start): the vertical-breakwater case of the seed paper at a coarse
+# resolution (dx = d/20, about 1500 fluid particles), on all cores through mpiexec, then its
+# figures.  Bootstraps .venv/ on first use.  Usage: launch/demo.sh [OUT_DIR] [extra --set ...]
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 "$root/launch/bootstrap.sh"
 cd "$root"
 out="${1:-runs/demo}"
-.venv/bin/psph run standing_wave --out "$out" --set output.progress_s=10
+shift || true
+ranks="$(nproc)"
+.venv/bin/mpiexec -n "$ranks" .venv/bin/psph run vertical_breakwater --out "$out" \
+  --set numerics.dx=0.027 --set output.progress_s=10 "$@"
 .venv/bin/psph plot "$out"

@@ -87,6 +87,8 @@ def figure(results, path):
             axes[2].plot(ts, [row["dz_MO_zone"] for row in r["rows"]], "k:", label="HY, MO zone")
             axes[2].plot(ts, [row["dz_AN_zone"] for row in r["rows"]], "k--",
                          label="HY, AN zone")
+    axes[0].set_ylim(1e-7, 1.0)
+    axes[1].set_ylim(1e-4, 1.0)
     axes[0].set_ylabel("|E_p - E_p0| / (M g H)")
     axes[1].set_ylabel("p rms error / (rho0 g H)")
     axes[2].set_ylabel("top-row vertical drift / H")
@@ -105,8 +107,12 @@ def main():
     ap.add_argument("--tstar", type=float, default=100.0)
     ap.add_argument("--forms", default=",".join(FORMS))
     ap.add_argument("--every", type=float, default=0.1, help="record interval (s)")
+    ap.add_argument("--replot", action="store_true", help="redraw from diffusion.json only")
     args = ap.parse_args()
-    results = [run(f, args.dx, args.tstar, args.every) for f in args.forms.split(",")]
+    if args.replot:
+        results = json.loads((DOCS / "diffusion.json").read_text())
+    else:
+        results = [run(f, args.dx, args.tstar, args.every) for f in args.forms.split(",")]
     DOCS.mkdir(parents=True, exist_ok=True)
     (DOCS / "diffusion.json").write_text(json.dumps(results, indent=1))
     figure(results, DOCS / "diffusion_hydrostatic.png")

@@ -117,3 +117,109 @@ class HydrostaticMonitor:
             row[f"dz_{name}"] = float(np.mean(z_now[mask] - self.z0[mask])) / self.H
         self.rows.append(row)
         return row
+
+
+def harmonics(t, y, period, n=3):
+    """Least-squares Fourier fit y ~ c + sum_k (A_k cos k w t + B_k sin k w t), k = 1..n.
+
+    Returns ``(mean, amplitudes, phases)``: amplitudes[k-1] = sqrt(A_k^2 + B_k^2) and the
+    phase of each harmonic (y_k = amp cos(k w t - phase)).
+    """
+    t = np.asarray(t, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    w = 2 * np.pi / period
+    cols = [np.ones_like(t)]
+    for k in range(1, n + 1):
+        cols += [np.cos(k * w * t), np.sin(k * w * t)]
+    coef, *_ = np.linalg.lstsq(np.stack(cols, axis=1), y, rcond=None)
+    A = coef[1::2]
+    B = coef[2::2]
+    return float(coef[0]), np.hypot(A, B), np.arctan2(B, A)
+
+
+def power_spectrum(t, y):
+    """One-sided power spectral density of a uniformly sampled series (Hann window).
+
+    Returns ``(f, S)`` with f in Hz; S integrates (sum S df) to the variance of the
+    windowed, mean-removed series.
+    """
+    t = np.asarray(t, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64) - np.mean(y)
+    n = len(y)
+    dt = (t[-1] - t[0]) / max(n - 1, 1)
+    win = np.hanning(n)
+    Y = np.fft.rfft(y * win)
+    S = 2.0 * np.abs(Y) ** 2 * dt / np.sum(win ** 2)
+    S[0] *= 0.5
+    if n % 2 == 0:
+        S[-1] *= 0.5
+    return np.fft.rfftfreq(n, dt), S
+
+
+def high_frequency_ratio(f, S, fp, m=3, fmin=None, fmax=None):
+    """m0hf / m0 of eq. 19: the spectral energy above the m-th harmonic of the peak frequency
+    fp over the total, int_{m fp}^{fmax} S df / int_{fmin}^{fmax} S df.
+
+    fmin defaults to fp/2 (drops the mean and slow drift), fmax to the Nyquist frequency.
+    """
+    fmin = 0.5 * fp if fmin is None else fmin
+    fmax = f[-1] if fmax is None else fmax
+    band = (f >= fmin) & (f <= fmax)
+    hf = band & (f >= (m + 0.5) * fp)
+    total = np.trapezoid(S[band], f[band])
+    return float(np.trapezoid(S[hf], f[hf]) / total) if total > 0 else float("nan")
+
+
+def _wall_points(cols, prefix):
+    """(z/d, name) of the dp columns ``<prefix>:z<value>:dp``, sorted by height."""
+    pts = []
+    for name in cols:
+        if name.startswith(prefix + ":z") and name.endswith(":dp"):
+            try:
+                pts.append((float(name[len(prefix) + 2:-3]), name))
+            except ValueError:
+                pass
+    return sorted(pts)
+
+
+def wall_analysis(run_dir, periods=6, harmonics_m=3):
+    """Dynamic wall pressures of a wave run, in time, frequency and space (MODEL.md sec. 6).
+
+    The analysis window is the last ``periods`` wave periods of the record (the scenes set
+    t_end so that this is the clean standing-wave window).  Returns a dict:
+
+    * ``t``, ``window``: times and the (t0, t1) window;
+    * ``points``: {name: {"z_d", "dp", "amp" (harmonic amplitudes 1..3), "mean", "m0hf"}}
+      for every dp column (point gauges and profile points);
+    * ``profile``: z/d and dp along the ``profile`` gauge at the instant of the largest dp at
+      the SWL point within the window, and that instant;
+    * ``scene``: the resolved scene from summary.json.
+    """
+    import json
+    from pathlib import Path
+    run_dir = Path(run_dir)
+    scene = json.loads((run_dir / "summary.json").read_text())["resolved_scene"]
+    T = scene["wavemaker"]["period"]
+    t, cols = read_gauges(run_dir / "gauges.csv")
+    t0 = max(t[-1] - periods * T, t[0])
+    sel = t >= t0
+    out = {"t": t, "window": (t0, t[-1]), "scene": scene, "points": {}}
+    for name, v in cols.items():
+        if not name.endswith(":dp"):
+            continue
+        base = name[:-3]
+        label = base.rsplit(":", 1)[-1]
+        z_d = float(label[1:]) if label.startswith("z") else float("nan")
+        mean, amp, _ = harmonics(t[sel], v[sel], T, n=3)
+        f, S = power_spectrum(t[sel], v[sel])
+        out["points"][base] = {"z_d": z_d, "dp": v, "amp": amp, "mean": mean, "f": f, "S": S,
+                               "m0hf": high_frequency_ratio(f, S, 1.0 / T, m=harmonics_m),
+                               "wet": bool(np.any(cols.get(base + ":p", v)[sel] > 0))}
+    prof = _wall_points(cols, "profile")
+    if prof:
+        z_d = np.array([zd for zd, _ in prof])
+        swl = int(np.argmin(np.abs(z_d - 1.0)))
+        series = np.array([cols[name][sel] for _, name in prof])
+        k = int(np.argmax(series[swl]))
+        out["profile"] = {"z_d": z_d, "dp": series[:, k], "t": float(t[sel][k])}
+    return out

@@ -75,7 +75,7 @@ def cmd_bench(args):
 
 def cmd_plot(args):
     from .plots import plot_run
-    for f in plot_run(args.dir):
+    for f in plot_run(args.dir[0], others=args.dir[1:], out=args.out):
         print(f)
     return 0
 
@@ -108,8 +108,9 @@ def build_parser():
     b.add_argument("--diffusion", default="MO", help="formulations to time, comma-separated, or 'all'")
     b.add_argument("--json", help="also write the figures to this JSON file")
     b.set_defaults(func=cmd_bench)
-    p = sub.add_parser("plot", help="figures of a run directory")
-    p.add_argument("dir")
+    p = sub.add_parser("plot", help="figures of a run directory (several: overlaid)")
+    p.add_argument("dir", nargs="+")
+    p.add_argument("--out", help="where the figures go (default DIR/plots of the first run)")
     p.set_defaults(func=cmd_plot)
     return ap
 

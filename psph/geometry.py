@@ -224,7 +224,7 @@ def wet_segments(segments, solids, box, dx):
     return segments[keep]
 
 
-def wall_ghosts(solids, body_of_solid, dx, depth, wet_box=None, window=None):
+def wall_ghosts(solids, body_of_solid, dx, depth, wet_box=None, window=None, neighbours=()):
     """Ghost particles filling every solid within ``depth`` of the union's boundary.
 
     Parameters
@@ -240,6 +240,9 @@ def wall_ghosts(solids, body_of_solid, dx, depth, wet_box=None, window=None):
         Ghosts fill the layer behind the wet faces only and mirror through the nearest one.
     window : (xlo, xhi), optional
         Build only the ghosts with xlo <= x < xhi (a rank's slab and its halo).
+    neighbours : list of polygons
+        Other solids (not filled here) whose contact makes a face dry, e.g. the floor under
+        a piston that is filled separately because it moves.
 
     Returns
     -------
@@ -276,7 +279,7 @@ def wall_ghosts(solids, body_of_solid, dx, depth, wet_box=None, window=None):
     body = np.concatenate(bodies)
     ids, first = np.unique(ids, return_index=True)
     x, z, body = x[first], z[first], body[first]
-    segments = wet_segments(segments, solids, wet_box, dx)
+    segments = wet_segments(segments, list(solids) + list(neighbours), wet_box, dx)
     if len(segments) == 0:
         return wall_ghosts([], [], dx, depth)
     foot, ds, _ = nearest_on_segments(x, z, segments)

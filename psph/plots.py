@@ -1,34 +1,170 @@
-"""``psph plot DIR``: figures of a run from its gauges.csv (matplotlib, Agg backend)."""
+"""``psph plot DIR [DIR ...]``: figures of runs from their gauges.csv (matplotlib, Agg).
+
+One directory: ``plots/gauges_dp.png`` always; for wave runs with wall gauges also the dp
+series at the chosen heights, their power spectra, the m0hf/m0 profile along the wall
+(eq. 19) and the pressure profile at the instant of the largest SWL pressure against
+second-order standing-wave theory (the paper's Figs. 2-4).  Several directories: the same
+figures overlaid, one line per run (labelled by its diffusion formulation), in ``--out``.
+"""
+import json
 from pathlib import Path
 
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
 
-from .analysis import read_gauges  # noqa: E402
+from . import waves  # noqa: E402
+from .analysis import read_gauges, wall_analysis  # noqa: E402
+
+#: heights (z/d) of the paper's vertical-breakwater gauges
+PAPER_HEIGHTS = ("z0.79", "z0.93", "z1.07")
 
 
-def plot_run(run_dir):
-    """Write plots/gauges_dp.png (dynamic pressure at every gauge point); return the paths."""
-    run_dir = Path(run_dir)
-    t, cols = read_gauges(run_dir / "gauges.csv")
-    out = run_dir / "plots"
-    out.mkdir(exist_ok=True)
+def _label(run_dir):
+    try:
+        sc = json.loads((Path(run_dir) / "summary.json").read_text())["resolved_scene"]
+        return f"{sc['numerics']['diffusion']} (dx = {sc['numerics']['dx']:g})"
+    except (OSError, KeyError, ValueError):
+        return Path(run_dir).name
+
+
+def _save(fig, path):
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _gauges_dp(run_dir, out):
+    t, cols = read_gauges(Path(run_dir) / "gauges.csv")
+    dp = {k[:-3]: v for k, v in cols.items() if k.endswith(":dp") and not k.startswith("profile:")}
+    if not dp:
+        return []
+    fig, ax = plt.subplots(figsize=(9, 4.5))
+    for name, v in dp.items():
+        ax.plot(t, v, lw=0.8, label=name)
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("dp (Pa)")
+    ax.set_title(f"dynamic pressure at the gauges: {Path(run_dir).name}")
+    if len(dp) <= 12:
+        ax.legend(fontsize=7, ncol=2)
+    return [_save(fig, out / "gauges_dp.png")]
+
+
+def _theory(scene):
+    """Second-order standing-wave profile function for the scene's wave (a = H)."""
+    wm = scene["wavemaker"]
+    d = scene["water"]["depth"]
+    return lambda z_rel, t: waves.standing_wall_pressure(z_rel, t, wm["height"], wm["period"], d,
+                                                         scene["physics"]["rho0"],
+                                                         scene["physics"]["g"])
+
+
+def wall_figures(run_dirs, out):
+    """The four wall figures for one run or overlaid for several; returns the paths."""
+    results = []
+    for d in run_dirs:
+        try:
+            a = wall_analysis(d)
+        except (KeyError, OSError, ValueError):
+            continue
+        if a["scene"]["wavemaker"]["type"] == "none" or not a["points"]:
+            continue
+        results.append((_label(d), a))
+    if not results:
+        return []
     written = []
-    dp = {k[:-3]: v for k, v in cols.items() if k.endswith(":dp")}
-    if dp:
-        fig, ax = plt.subplots(figsize=(9, 4.5))
-        for name, v in dp.items():
-            ax.plot(t, v, lw=0.8, label=name)
-        ax.set_xlabel("t (s)")
-        ax.set_ylabel("dp (Pa)")
-        ax.set_title(f"dynamic pressure at the gauges: {run_dir.name}")
-        if len(dp) <= 12:
-            ax.legend(fontsize=7, ncol=2)
-        fig.tight_layout()
-        path = out / "gauges_dp.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        written.append(path)
+    sc = results[0][1]["scene"]
+    T = sc["wavemaker"]["period"]
+    d = sc["water"]["depth"]
+    theory = _theory(sc)
+    # 1. dp series at the paper's heights
+    heights = [h for h in PAPER_HEIGHTS if any(k.endswith(h) and k.startswith("wall:")
+                                               for k in results[0][1]["points"])]
+    if heights:
+        fig, axes = plt.subplots(len(heights), 1, figsize=(9, 2.4 * len(heights)), sharex=True)
+        axes = np.atleast_1d(axes)
+        for ax, hgt in zip(axes, heights):
+            for label, a in results:
+                name = next(k for k in a["points"] if k.startswith("wall:") and k.endswith(hgt))
+                ax.plot(a["t"], a["points"][name]["dp"], lw=0.8, label=label)
+            ax.axvspan(*results[0][1]["window"], color="0.9", zorder=-1)
+            ax.set_ylabel(f"dp (Pa), z/d = {hgt[1:]}")
+            ax.grid(alpha=0.3)
+        axes[0].legend(fontsize=7)
+        axes[-1].set_xlabel("t (s)  (shaded: analysis window)")
+        written.append(_save(fig, out / "wall_dp_series.png"))
+        # 2. spectra
+        fig, axes = plt.subplots(1, len(heights), figsize=(4 * len(heights), 3.4))
+        axes = np.atleast_1d(axes)
+        for ax, hgt in zip(axes, heights):
+            for label, a in results:
+                name = next(k for k in a["points"] if k.startswith("wall:") and k.endswith(hgt))
+                p = a["points"][name]
+                ax.semilogy(p["f"] * T, np.maximum(p["S"], 1e-12), lw=0.8, label=label)
+            ax.set_xlabel("f T")
+            ax.set_title(f"z/d = {hgt[1:]}")
+            ax.set_xlim(0, 12)
+            ax.grid(alpha=0.3)
+        axes[0].set_ylabel("S (Pa^2 s)")
+        axes[0].legend(fontsize=7)
+        written.append(_save(fig, out / "wall_spectra.png"))
+    # 3. m0hf/m0 along the wall, bottom to the highest wetted point
+    fig, ax = plt.subplots(figsize=(4.5, 5))
+    for label, a in results:
+        prof = sorted((p["z_d"], p["m0hf"]) for k, p in a["points"].items()
+                      if k.startswith("profile:") and p["wet"])
+        if prof:
+            ax.plot([m for _, m in prof], [z for z, _ in prof], "o-", ms=2, lw=0.8, label=label)
+    ax.axhline(1.0, color="k", lw=0.5, ls=":")
+    ax.set_xscale("log")
+    ax.set_xlabel("m0hf / m0 (eq. 19, m = 3)")
+    ax.set_ylabel("z / d")
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3)
+    written.append(_save(fig, out / "wall_m0hf_profile.png"))
+    # 4. profile at the instant of the largest SWL pressure, with 2nd-order theory
+    fig, ax = plt.subplots(figsize=(4.5, 5))
+    for label, a in results:
+        if "profile" in a:
+            ax.plot(a["profile"]["dp"], a["profile"]["z_d"], lw=1.0,
+                    label=f"{label}, t = {a['profile']['t']:.2f} s")
+    zr = np.linspace(-d, 0.0, 60)
+    tt = np.linspace(0, T, 200)
+    swl_p = theory(0.0 * tt, tt)[0]
+    t_max = tt[int(np.argmax(swl_p))]
+    ax.plot(theory(zr, t_max)[0], zr / d + 1, "k--", lw=1.0, label="2nd-order standing wave")
+    ax.axhline(1.0, color="k", lw=0.5, ls=":")
+    ax.set_xlabel("dp (Pa)")
+    ax.set_ylabel("z / d")
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3)
+    written.append(_save(fig, out / "wall_profile.png"))
     return written
+
+
+def plot_run(run_dir, others=(), out=None):
+    """Figures of one run, or of several overlaid; returns the paths written."""
+    dirs = [Path(run_dir)] + [Path(o) for o in others]
+    out = Path(out) if out else dirs[0] / "plots"
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    if len(dirs) == 1:
+        written += _gauges_dp(dirs[0], out)
+    written += wall_figures(dirs, out)
+    return written
+
+
+def theory_amplitudes(scene, z_d):
+    """First- and second-harmonic dynamic-pressure amplitudes of 2nd-order theory at z/d."""
+    wm = scene["wavemaker"]
+    d = scene["water"]["depth"]
+    _, parts = waves.standing_wall_pressure(np.asarray(z_d) * d - d, 0.0, wm["height"],
+                                            wm["period"], d, scene["physics"]["rho0"],
+                                            scene["physics"]["g"])
+    return np.abs(parts["p1"]), np.abs(parts["p2"])
+
+
+

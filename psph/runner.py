@@ -14,7 +14,8 @@ from . import scene as scenes
 from .io.hdf5 import CheckpointError, RunFile, choose_driver, read_checkpoint, write_checkpoint
 from .io.output import GaugeWriter, write_json_atomic
 from .parallel.reducer import world
-from .simulation import Simulation, SimulationError, run_loop, scene_hash, stability_warnings
+from .simulation import (Simulation, SimulationError, run_loop, scene_hash, stability_warnings,
+                         wave_warnings)
 
 
 def _summary(sim, scene, path, status, wall_s, threads):
@@ -92,9 +93,10 @@ def run_scene(name_or_path, out=None, overrides=(), restart=None, comm=None):
     if threads * size > cores and rank == 0:
         print(f"psph: warning: {size} ranks x {threads} threads exceed the {cores} cores",
               file=sys.stderr)
-    numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+    threads = min(threads, numba.config.NUMBA_NUM_THREADS)
+    numba.set_num_threads(threads)
     if rank == 0:
-        for warning in stability_warnings(scene):
+        for warning in stability_warnings(scene) + wave_warnings(scene):
             print(f"psph: warning: {warning}", file=sys.stderr)
     out_dir = Path(out or restart or scene["output"]["dir"] or Path("runs") / scene["scene"]["name"])
     if rank == 0:
@@ -148,7 +150,8 @@ def _run(comm, path, scene, out_dir, threads, restart=None):
     runfile = None
     if out["particles"]:
         runfile = RunFile(out_dir / "run.h5", comm, driver, out["compression"], meta,
-                          sim.gauges.names, resume_before=t_resume)
+                          sim.gauges.names, resume_before=t_resume,
+                          wave_names=sim.gauges.wave_names)
     summ = _summary(sim, scene, path, "running", 0.0, threads)
     n_fluid = summ["particles"]
     if rank == 0:
@@ -183,10 +186,11 @@ def _run(comm, path, scene, out_dir, threads, restart=None):
 
     def on_gauges(t, p):
         dp = sim.gauges.dynamic(p, sim.rho0, sim.g)
+        eta = sim.eta_sample
         if runfile is not None:
-            runfile.add_gauges(t, p, dp)
+            runfile.add_gauges(t, p, dp, eta)
         if writer is not None:
-            row = [v for pair in zip(p, dp) for v in pair]
+            row = [v for pair in zip(p, dp) for v in pair] + list(eta)
             writer.write(t, row)
 
     def on_progress(info):

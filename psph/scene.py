@@ -140,6 +140,19 @@ SCHEMA = {
         "tank": (_interval, None, "m", "standing_wave: [x0, x1] of the tank (default: the fluid's extent)"),
         "omega": (_num(), 0.0, "1/s", "rotation: angular velocity of a rigid rotation about the fluid's centroid"),
     },
+    "wavemaker": {
+        "type": (_choice("none", "piston"), "none", "", "piston: the solid named by wavemaker.solid moves"),
+        "solid": (_str, "paddle", "", "name of the [[solid]] that is the piston"),
+        "height": (_num(0.0), 0.0, "m", "target wave height H"),
+        "period": (_num(0.0), 0.0, "s", "wave period T"),
+        "order": (_num(1, 2, integer=True), 2, "", "1: sinusoidal stroke; 2: with Madsen's second-order correction"),
+        "ramp": (_num(0.0), 0.0, "s", "duration of the start-up ramp (0: one period)"),
+        "theory": (_num(1, 3, integer=True), 3, "", "Stokes order of the target wave (reports and warnings)"),
+    },
+    "damping": {
+        "x": (_interval, None, "m", "[x0, x1] of the absorbing zone (none by default)"),
+        "sigma": (_num(0.0), 0.0, "1/s", "velocity relaxation rate at x1; grows as ((x - x0)/(x1 - x0))^2"),
+    },
     "parallel": {
         "rebalance_every": (_num(0, integer=True), 100, "steps", "steps between load-balance checks (0: never)"),
         "imbalance": (_num(1.0, lo_open=True), 1.1, "", "re-cut slabs when max/mean particles per rank exceeds this"),
@@ -166,6 +179,7 @@ TABLES = {
         "rectangle": {"x": (_interval, REQUIRED, "m", "[x0, x1]"), "z": (_interval, REQUIRED, "m", "[z0, z1]"),
                       "name": (_str, "", "", "label"),
                       "structure": (_bool, False, "", "a breakwater wall: carries the HY MO zone")},
+
         "polygon": {"vertices": (_vertices, REQUIRED, "m", "closed polygon"),
                     "name": (_str, "", "", "label"),
                     "structure": (_bool, False, "", "a breakwater wall: carries the HY MO zone")},
@@ -173,6 +187,8 @@ TABLES = {
     "gauge": {
         "point": {"name": (_str, REQUIRED, "", "gauge name (column prefix)"),
                   "x": (_num(), REQUIRED, "m", "position"), "z": (_num(), REQUIRED, "m", "position")},
+        "wave": {"name": (_str, REQUIRED, "", "wave gauge name; column <name>:eta"),
+                 "x": (_num(), REQUIRED, "m", "position of the vertical line")},
         "wall": {"name": (_str, REQUIRED, "", "gauge name; columns <name>:z<(z-bed)/d>:p|dp"),
                  "start": (_point, REQUIRED, "m", "first point of the wall segment"),
                  "end": (_point, REQUIRED, "m", "last point of the wall segment"),
@@ -235,6 +251,15 @@ def resolve(raw):
     dup = {n for n in names if names.count(n) > 1}
     if dup:
         raise SceneError(f"gauge.name: duplicate gauge names {sorted(dup)}")
+    wm = scene["wavemaker"]
+    if wm["type"] == "piston":
+        names = [s_["name"] for s_ in scene["solid"]]
+        if names.count(wm["solid"]) != 1:
+            raise SceneError(f"wavemaker.solid = {wm['solid']!r}: must name exactly one [[solid]] "
+                             f"(solid names: {', '.join(map(repr, names))})")
+        for key in ("height", "period"):
+            if not wm[key] > 0:
+                raise SceneError(f"wavemaker.{key} = {wm[key]!r}: must be > 0 for a piston")
     dx = scene["numerics"]["dx"]
     for i, f in enumerate(scene["fluid"]):
         if f["type"] == "rectangle":

@@ -24,6 +24,7 @@ from .kernels.walls import fill_ghosts
 from .parallel.decomposition import balanced_cuts, imbalance, slab_bounds, uniform_cuts
 from .parallel.halo import SlabNeighbours
 from .parallel.reducer import Reducer, world
+from .waves import PistonSignal
 
 
 class SimulationError(RuntimeError):
@@ -68,6 +69,17 @@ def stability_warnings(scene):
     return out
 
 
+def wave_warnings(scene):
+    """Validity of the wavemaker's target wave (Miche steepness, Ursell number)."""
+    wm = scene["wavemaker"]
+    if wm["type"] == "none":
+        return []
+    from .waves import validity_warnings
+    return [f"wavemaker: {w}" for w in validity_warnings(
+        wm["height"], wm["period"], scene["water"]["depth"], max(wm["order"], wm["theory"]),
+        scene["physics"]["g"])]
+
+
 def beta_field(scene, x, z, structures, h):
     """Per-particle weight beta of the renormalised gradient (MODEL.md section 3).
 
@@ -90,11 +102,16 @@ class Gauges:
 
     def __init__(self, scene, dx):
         self.names = []
+        self.wave_names = []
+        self.wave_x = []
         qx, qz = [], []
         bed = scene["water"]["bed"]
         d = scene["water"]["depth"]
         for g in scene["gauge"]:
-            if g["type"] == "point":
+            if g["type"] == "wave":
+                self.wave_names.append(g["name"])
+                self.wave_x.append(g["x"])
+            elif g["type"] == "point":
                 self.names.append(g["name"])
                 qx.append(g["x"])
                 qz.append(g["z"])
@@ -116,13 +133,42 @@ class Gauges:
         self.x = np.array(qx, dtype=np.float64)
         self.z = np.array(qz, dtype=np.float64)
         self.swl = bed + d
+        # a wave gauge is a vertical line of points every dx/2 from the bed to 2 d above it
+        self.wave_z = bed + np.arange(0.0, 3.0 * d, 0.5 * dx)
 
     def columns(self):
-        """CSV column names: ``<gauge>:p`` and ``<gauge>:dp`` for every point."""
+        """CSV column names: ``<gauge>:p`` and ``<gauge>:dp`` for every point, then
+        ``<wave gauge>:eta``."""
         cols = []
         for n in self.names:
             cols += [f"{n}:p", f"{n}:dp"]
-        return cols
+        return cols + [f"{n}:eta" for n in self.wave_names]
+
+    def query_points(self):
+        """All points whose MLS moments are summed: pressure points, then wave lines."""
+        wx = np.repeat(np.asarray(self.wave_x, dtype=np.float64), len(self.wave_z))
+        wz = np.tile(self.wave_z, len(self.wave_x))
+        return np.concatenate([self.x, wx]), np.concatenate([self.z, wz])
+
+    def elevation(self, shepard):
+        """Free-surface elevation eta (above SWL) of each wave gauge from the Shepard sums
+        sum_j W_j V_j along its line: the highest point where the sum (the kernel's fluid
+        fraction: 1 inside, 1/2 on a flat surface) crosses 1/2, linearly interpolated."""
+        nz = len(self.wave_z)
+        eta = np.empty(len(self.wave_x))
+        for k in range(len(self.wave_x)):
+            s = shepard[k * nz:(k + 1) * nz]
+            wet = np.flatnonzero(s >= 0.5)
+            if len(wet) == 0:
+                eta[k] = np.nan
+                continue
+            i = wet[-1]
+            if i + 1 < nz:
+                f = (s[i] - 0.5) / max(s[i] - s[i + 1], 1e-300)
+                eta[k] = self.wave_z[i] + f * (self.wave_z[i + 1] - self.wave_z[i]) - self.swl
+            else:
+                eta[k] = self.wave_z[i] - self.swl
+        return eta
 
     def dynamic(self, p, rho0, g):
         """dp = p - rho0 g (SWL - z) below the still-water level, p above (MODEL.md sec. 6)."""
@@ -184,6 +230,16 @@ class Simulation:
         self.regions = [_polygon(f) for f in scene["fluid"]]
         self.solids = [_polygon(s) for s in scene["solid"]]
         self.structures = [p for p, s in zip(self.solids, scene["solid"]) if s["structure"]]
+        wm = scene["wavemaker"]
+        self.piston = None
+        self.piston_index = None
+        if wm["type"] == "piston":
+            self.piston_index = [s_["name"] for s_ in scene["solid"]].index(wm["solid"])
+            self.piston = PistonSignal(wm["height"], wm["period"], scene["water"]["depth"],
+                                       order=wm["order"], ramp=wm["ramp"] or None, g=self.g)
+        self.piston_x = 0.0
+        damp = scene["damping"]
+        self.damping = (damp["x"], damp["sigma"]) if damp["x"] and damp["sigma"] > 0 else None
         extent = np.concatenate(self.regions + self.solids)
         self.wet_box = (extent[:, 0].min(), extent[:, 0].max(), extent[:, 1].min())
         # room above for run-up and splashes; a particle beyond the box is an escape
@@ -246,7 +302,7 @@ class Simulation:
         """``(state, particles)`` for :func:`psph.io.hdf5.write_checkpoint`."""
         state = {"t": self.t, "step": self.step_count, "dt_sum": self.dt_sum, "dt": self.dt,
                  "mass0": self.mass0, "cuts": self.slabs.cuts, "scene_hash": scene_hash(self.scene),
-                 "ranks": self.reducer.size}
+                 "ranks": self.reducer.size, "piston_x": self.piston_x}
         parts = {"id": self.id}
         for name in self.PARTICLE_FIELDS:
             parts[name] = getattr(self, name)
@@ -283,11 +339,29 @@ class Simulation:
                 f"(16 h); use at most about {most} ranks at dx = {self.dx}")
 
     def _build_local(self):
-        """This rank's ghosts (its slab widened by GHOST_H h) and its cell grid."""
+        """This rank's ghosts (its slab widened by GHOST_H h) and its cell grid.
+
+        Fixed solids are filled within the window.  A piston is filled on its own (so its
+        ghosts can slide over the floor's) and kept whole by every rank whose window its
+        stroke can reach; ``ghost_moving`` marks them and ``ghost_ref`` holds their rest
+        positions and nodes.
+        """
         reach = GHOST_H * self.h
         window = (self.slabs.lo - reach, self.slabs.hi + reach)
-        gh = geometry.wall_ghosts(self.solids, list(range(len(self.solids))), self.dx,
-                                  SUPPORT * self.h, wet_box=self.wet_box, window=window)
+        ip = self.piston_index
+        fixed = [p for i, p in enumerate(self.solids) if i != ip]
+        parts = [geometry.wall_ghosts(fixed, list(range(len(fixed))), self.dx, SUPPORT * self.h,
+                                      wet_box=self.wet_box, window=window)]
+        if ip is not None:
+            poly = self.solids[ip]
+            stroke = abs(self.piston.A1) + abs(self.piston.A2)
+            if poly[:, 0].max() + stroke >= window[0] and poly[:, 0].min() - stroke < window[1]:
+                parts.append(geometry.wall_ghosts([poly], [1], self.dx, SUPPORT * self.h,
+                                                  wet_box=self.wet_box, neighbours=fixed))
+        gh = {k: np.concatenate([p_[k] for p_ in parts]) for k in parts[0]}
+        self.ghost_moving = np.concatenate([np.zeros(len(parts[0]["x"]), bool)]
+                                           + [np.ones(len(p_["x"]), bool) for p_ in parts[1:]])
+        self.ghost_ref = {k: gh[k][self.ghost_moving].copy() for k in ("x", "node_x")}
         self.ghosts = gh
         ng = len(gh["x"])
         self.ghost_m = np.full(ng, self.rho0 * self.dx ** 2)
@@ -297,9 +371,33 @@ class Simulation:
         self.ghost_awz = np.zeros(ng)
         self.ghost_beta = beta_field(self.scene, gh["x"], gh["z"], self.structures, self.h)
         self.ghost_owned = (gh["x"] >= self.slabs.lo) & (gh["x"] < self.slabs.hi)
+        self._move_bodies(self.t)
         xa = max(self.box[0], self.slabs.lo - self.halo_width - self.cell)
         xb = min(self.box[1], self.slabs.hi + self.halo_width + self.cell)
         self.grid = grid_for(np.array([xa, xb]), np.array(self.box[2:]), self.cell)
+
+    def _move_bodies(self, t):
+        """Place the piston's ghosts and nodes at time t and give them its velocity and
+        acceleration (prescribed motion, evaluated exactly at every RK stage time; the ghost
+        pressure's 2 d_s rho0 (g - a_w) . n term then carries the acceleration)."""
+        if self.piston is None:
+            return
+        X, U, A = self.piston(t)
+        self.piston_x = X
+        mv = self.ghost_moving
+        if mv.any():
+            self.ghosts["x"][mv] = self.ghost_ref["x"] + X
+            self.ghosts["node_x"][mv] = self.ghost_ref["node_x"] + X
+            self.ghost_uw[mv] = U
+            self.ghost_awx[mv] = A
+
+    def solids_now(self):
+        """The solid polygons at the current time (the piston displaced)."""
+        if self.piston is None:
+            return self.solids
+        out = list(self.solids)
+        out[self.piston_index] = self.solids[self.piston_index] + np.array([self.piston_x, 0.0])
+        return out
 
     @property
     def n_ghosts(self):
@@ -502,6 +600,12 @@ class Simulation:
                              self.h, self.c0, self.rho0, self.alpha, self.eps_xsph, self.gx,
                              self.gz, drho, ax, az, vx, vz, pim)
         self.pair_count += npairs
+        if self.damping is not None:
+            (x0, x1), sigma = self.damping
+            f = np.clip((x - x0) / (x1 - x0), 0.0, 1.0)
+            rate = sigma * f * f
+            ax -= rate * u
+            az -= rate * w
         return vx, vz, ax, az, drho, pim
 
     def _diffusion(self, x, z, rho, s, dt):
@@ -574,6 +678,7 @@ class Simulation:
         self._reorder()
         self.slabs.plan(self.x)
         x0, z0, u0, w0, r0 = self.x, self.z, self.u, self.w, self.rho
+        self._move_bodies(self.t)
         s = self._sources(x0, z0, u0, w0, r0)
         k1 = self._rates(x0, z0, u0, w0, r0, s)
         dt = self.time_step(u0, w0, k1[2], k1[3], k1[5])
@@ -588,6 +693,7 @@ class Simulation:
             us = u0 + frac * dt * kp[2]
             ws = w0 + frac * dt * kp[3]
             rs = r0 + frac * dt * (kp[4] + D)
+            self._move_bodies(self.t + frac * dt)
             kp = self._rates(xs, zs, us, ws, rs, self._sources(xs, zs, us, ws, rs))
             for i in range(4):
                 acc[i] += weight * kp[i]
@@ -598,6 +704,7 @@ class Simulation:
         self.w = w0 + dt / 6.0 * acc[3]
         self.rho = r0 + dt / 6.0 * acc[4]
         self.t += dt
+        self._move_bodies(self.t)
         self.dt = dt
         self.dt_sum += dt
         self.step_count += 1
@@ -644,19 +751,22 @@ class Simulation:
         straddles a slab face gets exactly the one-rank answer, up to summation order.
         Collective.
         """
+        qx, qz = self.gauges.query_points()
         nq = len(self.gauges.x)
-        if nq == 0:
+        self.eta_sample = np.zeros(len(self.gauges.wave_x))
+        if len(qx) == 0:
             return np.zeros(0)
         if s is None:
             s = self._sources(self.x, self.z, self.u, self.w, self.rho)
-        mom = np.empty((nq, N_MATRIX + 3))
+        mom = np.empty((len(qx), N_MATRIX + 3))
         xmin, zmin, ncx, ncz = self.grid
-        mls_moments(self.gauges.x, self.gauges.z, s["x"], s["z"], s["V"], s["kind_own"],
+        mls_moments(qx, qz, s["x"], s["z"], s["V"], s["kind_own"],
                     s["vals"][:1], xmin, zmin, self.cell, ncx, s["cell_start"], self.h, mom)
         mom = self.reducer.sum(mom)
         out = np.empty((1, nq))
         status = np.empty(nq, dtype=np.int64)
-        mls_solve(mom, out, status)
+        mls_solve(np.ascontiguousarray(mom[:nq]), out, status)
+        self.eta_sample = self.gauges.elevation(mom[nq:, 0])
         return out[0]
 
     def diagnostics(self):
@@ -675,7 +785,7 @@ class Simulation:
 
     def particles_inside_solids(self):
         """Number of fluid particles inside any solid polygon."""
-        return self.reducer.sum(int(geometry.inside_any(self.x, self.z, self.solids).sum())
+        return self.reducer.sum(int(geometry.inside_any(self.x, self.z, self.solids_now()).sum())
                                 if self.solids else 0)
 
     def gather_particles(self, root=0):

@@ -470,6 +470,36 @@ def test_diffusion_smooths_a_bump(mode):
     assert np.argmin(D) == peak
 
 
+def test_antuono_form_smooths_a_bump_too():
+    """AN (beta = 1, renormalised gradients subtracted) still lowers the peak: the bump is
+    not linear, so the correction removes only its linear part."""
+    x, z, rho, peak, outside = _bump()
+    p = C0 ** 2 * (rho - RHO0)
+    b = _Binned(x, z, H)
+    ones = np.ones(len(x))
+    gx, gz, ill = _gradient(b, b.sort(rho), b.sort(DX * DX * RHO0 / rho), b.sort(ones))
+    assert not ill.any()
+    D = _diffusion(b, rho, p, ones, gx, gz, 0.1 * H * C0, kdiff.MORRIS)
+    assert D[peak] < 0.0 and D[outside] > 0.0
+    assert np.argmin(D) == peak
+
+
+def test_gr_with_eq11_delta_equals_mo_for_the_linear_state_equation():
+    """delta_GR = delta (c0 + lambda)/(CFL c0) (eq. 11) and dt = CFL h/(c0 + lambda) make
+    2 delta_GR dt (p_j - p_i) = 2 delta h c0 (rho_j - rho_i): GR is MO, term by term, whenever
+    the acoustic limit sets dt (and differs by dt/dt_CFL when another limit does)."""
+    x, z, rho, _, _ = _bump()
+    p = C0 ** 2 * (rho - RHO0)
+    b = _Binned(x, z, H)
+    zeros = np.zeros(len(x))
+    delta, cfl, lam = 0.1, 1.0, 0.7
+    dt = cfl * H / (C0 + lam)
+    d_gr = delta * (C0 + lam) / (cfl * C0)
+    D_gr = _diffusion(b, rho, p, zeros, zeros, zeros, 2.0 * d_gr * dt, kdiff.GR)
+    D_mo = _diffusion(b, rho, p, zeros, zeros, zeros, delta * H * C0, kdiff.MORRIS)
+    assert np.allclose(D_gr, D_mo, rtol=1e-9, atol=1e-12 * np.abs(D_mo).max())
+
+
 def test_diffusion_none_is_zero():
     x, z, rho, peak, _ = _bump()
     b = _Binned(x, z, H)

@@ -133,3 +133,43 @@ def test_standing_wave_viscous_decay():
     nu = sc["numerics"]["alpha"] * sim.h * sim.c0 / 8.0
     assert fit["gamma"] == pytest.approx(2 * nu * k * k, rel=0.30)
     assert abs(omega0 / fit["omega"] - 1) < 0.01
+
+
+def _hydrostatic_drift(form, tstar=20.0, dx=0.05):
+    """Short CI version of launch/validate_diffusion.py: H/20 tank to t sqrt(g/H) = 20."""
+    from psph.analysis import HydrostaticMonitor
+    over = [f"numerics.diffusion={form}", "numerics.delta=0.1", f"numerics.dx={dx}"]
+    _, sc = S.load("hydrostatic", over)
+    sim = Simulation(sc)
+    mon = HydrostaticMonitor(sim)
+    run_loop(sim, tstar / math.sqrt(G / sc["water"]["depth"]))
+    return mon.record()
+
+
+@pytest.fixture(scope="module")
+def hydrostatic_drifts():
+    return {form: _hydrostatic_drift(form) for form in ("MO", "AN", "GR")}
+
+
+@pytest.mark.slow
+def test_an_keeps_the_hydrostatic_surface_and_mo_drifts(hydrostatic_drifts):
+    """t sqrt(g/H) = 20 at H/20 (docs/validation/diffusion.md has t sqrt(g/H) = 100 at H/40).
+
+    MO's known drift: its Laplacian of the hydrostatic density is not zero where the kernel
+    is truncated, so the top row rises steadily (+4.4e-2 H by t sqrt(g/H) = 100 at H/40;
+    about +1.4e-2 H here).  AN's renormalised form removes it: its top row stays within
+    a fifth of MO's drift (measured: a tenth) and its pressure error stays below 1 %.
+    """
+    mo, an = hydrostatic_drifts["MO"], hydrostatic_drifts["AN"]
+    assert mo["dz_surface"] > 5e-3
+    assert abs(an["dz_surface"]) < 0.2 * mo["dz_surface"]
+    assert an["p_rms"] < 0.01
+    assert an["p_rms"] < mo["p_rms"]
+
+
+@pytest.mark.slow
+def test_gr_with_eq11_matches_mo_on_the_same_scene(hydrostatic_drifts):
+    """GR with delta_GR from eq. 11 against MO: same drift within 5 %."""
+    mo, gr = hydrostatic_drifts["MO"], hydrostatic_drifts["GR"]
+    for key in ("dz_surface", "p_rms"):
+        assert gr[key] == pytest.approx(mo[key], rel=0.05), key

@@ -127,11 +127,13 @@ class RunFile:
         /topology/vertices        (N,) polyvertex connectivity 0..N-1 (for XDMF readers)
         /gauges/t                 (n_samples,)
         /gauges/p, /gauges/dp     (n_samples, n_points), attrs: names (the CSV prefixes)
+        /gauges/eta               (n_samples, n_wave_gauges), attrs: wave_names
 
     The file is flushed after every snapshot, so a killed run keeps what it wrote.
     """
 
-    def __init__(self, path, comm, driver, compression, meta, gauge_names, resume_before=None):
+    def __init__(self, path, comm, driver, compression, meta, gauge_names, resume_before=None,
+                 wave_names=()):
         """``resume_before = t``: reopen an existing file of a restarted run, dropping the
         snapshots and gauge samples at or after t (written after the checkpoint)."""
         self.path = Path(path)
@@ -140,7 +142,8 @@ class RunFile:
         self.driver = driver
         self.snapshots = []  # (name, t, step, n_rows)
         self.gauge_names = list(gauge_names)
-        self.gauge_t, self.gauge_p, self.gauge_dp = [], [], []
+        self.wave_names = list(wave_names)
+        self.gauge_t, self.gauge_p, self.gauge_dp, self.gauge_eta = [], [], [], []
         self.gauge_written = 0
         self.gauge_offset = 0
         self.has_topology = False
@@ -159,9 +162,13 @@ class RunFile:
             n = len(self.gauge_names)
             g.create_dataset("t", shape=(0,), maxshape=(None,), dtype="f8", chunks=(1024,))
             for q in ("p", "dp"):
-                g.create_dataset(q, shape=(0, n), maxshape=(None, n), dtype="f8",
+                g.create_dataset(q, shape=(0, n), maxshape=(None, None), dtype="f8",
                                  chunks=(256, max(n, 1)))
+            nw = len(self.wave_names)
+            g.create_dataset("eta", shape=(0, nw), maxshape=(None, None), dtype="f8",
+                             chunks=(256, max(nw, 1)))
             g.attrs["names"] = json.dumps(self.gauge_names)
+            g.attrs["wave_names"] = json.dumps(self.wave_names)
 
     def _reopen(self, t_resume):
         # rank 0 reads what survives; everyone then applies the same (collective) edits
@@ -184,6 +191,7 @@ class RunFile:
             g["t"].resize((n_gauge,))
             g["p"].resize((n_gauge, n))
             g["dp"].resize((n_gauge, n))
+            g["eta"].resize((n_gauge, len(self.wave_names)))
         self.snapshots = kept
         self.has_topology = True
         # earlier samples stay in the file; the buffer indexes only new ones
@@ -193,8 +201,9 @@ class RunFile:
         """Step of the latest snapshot (None before the first)."""
         return self.snapshots[-1][2] if self.snapshots else None
 
-    def add_gauges(self, t, p, dp):
+    def add_gauges(self, t, p, dp, eta=()):
         """Buffer one gauge sample (every rank holds the same reduced values)."""
+        self.gauge_eta.append(np.asarray(eta, dtype=np.float64))
         self.gauge_t.append(t)
         self.gauge_p.append(np.asarray(p, dtype=np.float64))
         self.gauge_dp.append(np.asarray(dp, dtype=np.float64))
@@ -211,11 +220,14 @@ class RunFile:
         g["t"].resize((o + b,))
         g["p"].resize((o + b, len(self.gauge_names)))
         g["dp"].resize((o + b, len(self.gauge_names)))
+        g["eta"].resize((o + b, len(self.wave_names)))
         if self.driver != "mpio" or self.comm.Get_rank() == 0:
             g["t"][o + a:o + b] = np.asarray(self.gauge_t[a:b])
             if self.gauge_names:
                 g["p"][o + a:o + b] = np.vstack(self.gauge_p[a:b])
                 g["dp"][o + a:o + b] = np.vstack(self.gauge_dp[a:b])
+            if self.wave_names:
+                g["eta"][o + a:o + b] = np.vstack(self.gauge_eta[a:b])
         self.gauge_written = b
 
     def write_snapshot(self, step, t, fields):

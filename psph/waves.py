@@ -1,0 +1,192 @@
+"""Water-wave theory for the numerical flume (ORACLES.md sections 1, 4 and 5). NumPy only.
+
+Conventions: depth h (m), z up with z = 0 at the still-water level, bottom at z = -h;
+k = 2 pi / L, omega = 2 pi / T; a = first-order amplitude; H = wave height.
+"""
+import math
+
+import numpy as np
+
+G = 9.81
+
+
+def wavenumber(T, h, g=G):
+    """k from linear dispersion omega^2 = g k tanh(k h).
+
+    Newton on f(x) = x tanh x - y with x = k h, y = omega^2 h / g, from Fenton and McKee's
+    (1990) start x0 = y / tanh(y^0.75)^(2/3), which is within 0.05 % everywhere; three to four
+    iterations reach round-off.
+    """
+    omega = 2.0 * math.pi / T
+    y = omega * omega * h / g
+    x = y / math.tanh(y ** 0.75) ** (2.0 / 3.0)
+    for _ in range(50):
+        t = math.tanh(x)
+        f = x * t - y
+        dx = f / (t + x * (1.0 - t * t))
+        x -= dx
+        if abs(dx) < 1e-15 * x:
+            break
+    return x / h
+
+
+def wavelength(T, h, g=G):
+    return 2.0 * math.pi / wavenumber(T, h, g)
+
+
+def group_velocity(T, h, g=G):
+    """c_g = (c/2)(1 + 2kh / sinh 2kh)."""
+    k = wavenumber(T, h, g)
+    c = 2.0 * math.pi / T / k
+    return 0.5 * c * (1.0 + 2.0 * k * h / math.sinh(2.0 * k * h))
+
+
+def biesel_ratio(kh):
+    """Piston transfer function H/S = 2 sinh^2 kh / (sinh kh cosh kh + kh) (Biesel 1951)."""
+    return 2.0 * math.sinh(kh) ** 2 / (math.sinh(kh) * math.cosh(kh) + kh)
+
+
+def madsen_second_harmonic(H, T, h, g=G):
+    """Amplitude of Madsen's (1971) sin 2 wt correction of a piston stroke, for height H:
+
+    (H^2 / (32 h)) (3 cosh kh / sinh^3 kh - 2 / m1),  m1 = the Biesel ratio.
+    It cancels the free second harmonic a plain sinusoidal stroke radiates.
+    """
+    kh = wavenumber(T, h, g) * h
+    m1 = biesel_ratio(kh)
+    return H * H / (32.0 * h) * (3.0 * math.cosh(kh) / math.sinh(kh) ** 3 - 2.0 / m1)
+
+
+def ursell(H, T, h, g=G):
+    """Ursell number H L^2 / h^3."""
+    return H * wavelength(T, h, g) ** 2 / h ** 3
+
+
+def validity_warnings(H, T, h, order, g=G):
+    """What makes a target wave questionable for the paddle signal and Stokes theory."""
+    out = []
+    k = wavenumber(T, h, g)
+    L = 2.0 * math.pi / k
+    limit = 0.142 * math.tanh(k * h)  # Miche's breaking steepness
+    if H / L > limit:
+        out.append(f"H/L = {H / L:.3f} exceeds Miche's breaking limit {limit:.3f}")
+    elif H / L > 0.7 * limit:
+        out.append(f"H/L = {H / L:.3f} is {100 * H / L / limit:.0f} % of Miche's breaking limit "
+                   f"{limit:.3f}: a steep wave, Stokes theory is only indicative")
+    u = ursell(H, T, h, g)
+    if order >= 2 and u > 8 * math.pi ** 2 / 3:
+        out.append(f"Ursell number {u:.1f} > 8 pi^2/3 = {8 * math.pi ** 2 / 3:.1f}: Madsen's "
+                   f"second-order paddle correction (and Stokes theory) are outside their range")
+    return out
+
+
+class PistonSignal:
+    """Prescribed piston stroke X(t) for a target regular wave, with a ramp.
+
+    X(t) = r(t) [(S0/2) sin wt + A2 sin 2wt], S0 = H / m1 (Biesel), A2 from Madsen when
+    ``order >= 2`` (0 otherwise); r(t) = (1 - cos(pi t / t_ramp)) / 2 for t < t_ramp, then 1
+    (MODEL.md section 4: the ramp covers the first period by default).  Position, velocity and
+    acceleration are exact derivatives, evaluated at every RK stage time.
+    """
+
+    def __init__(self, H, T, h, order=2, ramp=None, g=G):
+        self.H, self.T, self.h = H, T, h
+        self.omega = 2.0 * math.pi / T
+        kh = wavenumber(T, h, g) * h
+        self.m1 = biesel_ratio(kh)
+        self.S0 = H / self.m1
+        self.A1 = 0.5 * self.S0
+        self.A2 = madsen_second_harmonic(H, T, h, g) if order >= 2 else 0.0
+        self.t_ramp = T if ramp is None else ramp
+
+    def _ramp(self, t):
+        if self.t_ramp <= 0 or t >= self.t_ramp:
+            return 1.0, 0.0, 0.0
+        if t <= 0:
+            return 0.0, 0.0, 0.0
+        c = math.pi / self.t_ramp
+        return 0.5 * (1 - math.cos(c * t)), 0.5 * c * math.sin(c * t), 0.5 * c * c * math.cos(c * t)
+
+    def __call__(self, t):
+        """(X, U, A): displacement, velocity, acceleration of the piston at time t."""
+        w = self.omega
+        s1, c1 = math.sin(w * t), math.cos(w * t)
+        s2, c2 = math.sin(2 * w * t), math.cos(2 * w * t)
+        f = self.A1 * s1 + self.A2 * s2
+        df = w * (self.A1 * c1 + 2 * self.A2 * c2)
+        d2f = -w * w * (self.A1 * s1 + 4 * self.A2 * s2)
+        r, dr, d2r = self._ramp(t)
+        return r * f, dr * f + r * df, d2r * f + 2 * dr * df + r * d2f
+
+
+# --------------------------------------------------------------------- Stokes waves
+def stokes2_eta(x, t, H, T, h, g=G):
+    """eta = a cos th + (k a^2/4)(3 - Th^2)/Th^3 cos 2th, th = kx - wt, a = H/2."""
+    k = wavenumber(T, h, g)
+    a = 0.5 * H
+    Th = math.tanh(k * h)
+    th = k * np.asarray(x) - 2 * math.pi / T * np.asarray(t)
+    return a * np.cos(th) + k * a * a / 4 * (3 - Th * Th) / Th ** 3 * np.cos(2 * th)
+
+
+def stokes3(H, T, h, g=G):
+    """Third-order Stokes wave (Fenton 1985): k and the coefficients for a period T.
+
+    k solves omega = k c with c = sqrt(g Th / k) [1 + eps^2 (2 + 7 s^2) / (4 (1 - s)^2)],
+    eps = kH/2, s = sech 2kh.  Returns a dict with k, c, eps, B22, B31.
+    """
+    omega = 2 * math.pi / T
+    k = wavenumber(T, h, g)
+    for _ in range(100):
+        eps = 0.5 * k * H
+        s = 1.0 / math.cosh(2 * k * h)
+        c = math.sqrt(g * math.tanh(k * h) / k) * (1 + eps ** 2 * (2 + 7 * s * s) / (4 * (1 - s) ** 2))
+        k_new = omega / c
+        if abs(k_new - k) < 1e-14 * k:
+            k = k_new
+            break
+        k = 0.5 * (k + k_new)
+    eps = 0.5 * k * H
+    s = 1.0 / math.cosh(2 * k * h)
+    B22 = (1 + 2 * s) / (2 * (1 - s)) / math.tanh(k * h)
+    B31 = -3 * (1 + 3 * s + 3 * s * s + 2 * s ** 3) / (8 * (1 - s) ** 3)
+    return {"k": k, "c": omega / k, "eps": eps, "B22": B22, "B31": B31}
+
+
+def stokes3_eta(x, t, H, T, h, g=G):
+    """k eta = eps cos th + eps^2 B22 cos 2th + eps^3 B31 (cos th - cos 3th)."""
+    st = stokes3(H, T, h, g)
+    th = st["k"] * np.asarray(x) - 2 * math.pi / T * np.asarray(t)
+    e = st["eps"]
+    return (e * np.cos(th) + e * e * st["B22"] * np.cos(2 * th)
+            + e ** 3 * st["B31"] * (np.cos(th) - np.cos(3 * th))) / st["k"]
+
+
+# --------------------------------------------------------------------- standing wave at a wall
+def standing_wall_pressure(z, t, a, T, h, rho=1000.0, g=G):
+    """Second-order dynamic wall pressure p + rho g z of a standing wave (ORACLES.md 4).
+
+    Returns ``(total, parts)``: parts are the mean, first- and second-harmonic amplitudes
+    (each a function of z only): p_dyn = mean + p1 cos wt + p2 cos 2wt.
+    """
+    k = wavenumber(T, h, g)
+    w = 2 * math.pi / T
+    S = math.sinh(k * h)
+    C = math.cosh(k * h)
+    Z = k * (np.asarray(z, dtype=np.float64) + h)
+    q = rho * a * a * w * w / 8.0
+    mean = q * (2 - np.cosh(2 * Z)) / S ** 2
+    p1 = rho * g * a * np.cosh(Z) / C
+    p2 = q * (np.cosh(2 * Z) * (3 / S ** 4 + 1 / S ** 2) - 2 / S ** 2 - 4)
+    tt = np.asarray(t, dtype=np.float64)
+    return mean + p1 * np.cos(w * tt) + p2 * np.cos(2 * w * tt), {"mean": mean, "p1": p1, "p2": p2}
+
+
+def standing_wall_eta(t, a, T, h, g=G):
+    """eta_w = a cos wt + (k a^2/8)(3/Th^3 - 1/Th) cos 2wt + (k a^2/4) coth 2kh."""
+    k = wavenumber(T, h, g)
+    Th = math.tanh(k * h)
+    w = 2 * math.pi / T
+    tt = np.asarray(t, dtype=np.float64)
+    return (a * np.cos(w * tt) + k * a * a / 8 * (3 / Th ** 3 - 1 / Th) * np.cos(2 * w * tt)
+            + k * a * a / 4 / math.tanh(2 * k * h))
