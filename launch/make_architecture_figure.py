@@ -56,9 +56,9 @@ def layers(ax):
     box(ax, 0.05, 0.47, 0.27, 0.15,
         "psph/geometry.py\nlattice, ghosts,\nmirror nodes\n(NumPy, start-up)", C_SIDE)
     box(ax, 0.37, 0.47, 0.27, 0.15,
-        "psph/parallel\nreducer.py: Reducer\n(mpi4py) max/sum,\nfirst_error vote", C_SIDE)
+        "psph/parallel\ndecomposition (pure),\nhalo + migration,\nReducer (mpi4py)", C_SIDE)
     box(ax, 0.69, 0.47, 0.26, 0.15,
-        "psph/io\noutput.py:\nsummary.json (atomic)\ngauges.csv (stream)", C_SIDE)
+        "psph/io\nsummary.json, gauges.csv\nrun.h5/xdmf, checkpoint\n(h5py mpio | gather)", C_SIDE)
     box(ax, 0.05, 0.22, 0.90, 0.20,
         "psph/kernels  (numba @njit on plain arrays; no MPI, no I/O)\n"
         "kernel.py  truncated Gaussian W, h = 4/3 dx, support 3h\n"
@@ -66,9 +66,9 @@ def layers(ax):
         "walls.py  ghost p, rho, u (eq. 8)           rates.py  continuity, momentum, XSPH\n"
         "diffusion.py  D_i: MO / AN / HY / GR / FE, renormalised gradient", C_KERN)
     box(ax, 0.05, 0.02, 0.90, 0.15,
-        "planned (not in the code yet)\n"
-        "MPI slab decomposition + halos (psph/parallel)   HDF5 run.h5 / run.xdmf /\n"
-        "checkpoint.h5 (psph/io)   moving wave-maker piston",
+        "not in the code yet\n"
+        "perforated caissons (thin walls seen from both sides)\n"
+        "active absorption at the paddle",
         C_PLAN, dashed=True)
     arrow(ax, (0.30, 0.86), (0.26, 0.81))
     arrow(ax, (0.68, 0.86), (0.68, 0.81))
@@ -82,16 +82,17 @@ def pipeline(ax):
     ax.set_title("One RK4 step (Simulation.step)", size=11, weight="bold", loc="left")
     x, w = 0.05, 0.60
     steps = [
-        ("reorder fluid by cell", "counting sort of the fluid (memory locality)", C_LOOP),
-        ("_sources(y^n)", "bin fluid + ghosts (counting sort, cell = 3h);\n"
-                          "MLS of p, u, w at ghost nodes; fill ghosts (eq. 8)", C_KERN),
+        ("reorder by cell, plan halo", "counting sort of the owned fluid; halo send lists", C_LOOP),
+        ("_sources(y^n)", "halo exchange (MPI); piston to stage time; bin owned + halo\n"
+                          "+ ghosts; MLS at ghost nodes; fill ghosts (eq. 8)", C_KERN),
         ("k1 = M(y^n)", "fluid_rates: gather pair sums over 3 cell rows", C_KERN),
         ("dt rule (eq. 10)", "min(CFL h/(c0+lambda), 0.25 sqrt(h/|a|max),\n"
                              "0.125 h^2/nu, dt_max); global max via Reducer", C_LOOP),
         ("D(y^n), once", "density diffusion, frozen for all 4 stages", C_KERN),
         ("stages 2, 3, 4", "y_s = y^n + c dt k; _sources(y_s); k_s = M(y_s) + D", C_KERN),
         ("y^(n+1)", "y^n + dt/6 (k1 + 2 k2 + 2 k3 + k4)", C_LOOP),
-        ("_check_state", "NaN / escape / rho <= 0 -> first_error vote", C_LOOP),
+        ("_check_state, migrate", "NaN / escape vote; hand crossers to neighbours;\n"
+                                  "re-cut slabs every rebalance_every steps", C_LOOP),
     ]
     top, gap = 0.95, 0.115
     hbox = 0.09
@@ -108,8 +109,8 @@ def pipeline(ax):
     # gauges side branch
     gx, gw = 0.72, 0.26
     box(ax, gx, ys[1] - 0.02, gw, 0.13,
-        "gauges\nrun_loop: MLS of p at\ngauge points from the\nstart-of-step bins;\n"
-        "dp -> gauges.csv", C_SIDE, size=8.0)
+        "gauges\nMLS moments of owned\nparticles, summed over\nranks, solved; eta;\n"
+        "dp -> gauges.csv, run.h5", C_SIDE, size=8.0)
     arrow(ax, (x + w, ys[1] + hbox / 2), (gx, ys[1] + hbox / 2 - 0.01), ls="--")
     ax.text(0.05, ys[-1] - 0.04,
             "Each of the 4 evaluations of M re-bins and re-fills the ghosts.",

@@ -34,6 +34,7 @@ def _summary(sim, scene, path, status, wall_s, threads):
         "halo_bytes": sim.reducer.sum(sim.slabs.bytes_sent),
         "halo_messages": sim.reducer.sum(sim.slabs.messages),
         "comm_s_max_rank": comm_s, "rebalances": sim.rebalances,
+        "particles_inside_solids": sim.particles_inside_solids(),
         "resolved_scene": scene,
     }
 

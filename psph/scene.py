@@ -97,6 +97,17 @@ def _vertices(key, v):
 
 _vertices.doc = "list of >= 3 [x, z] vertices (m)"
 
+def _faces(key, v):
+    if not isinstance(v, list) or not all(isinstance(c, (int, float)) and not isinstance(c, bool)
+                                          for c in v):
+        raise SceneError(f"{key} = {v!r}: expected a list of x positions (m)")
+    if any(b <= a for a, b in zip(v, v[1:])):
+        raise SceneError(f"{key} = {v!r}: positions must increase")
+    return [float(c) for c in v]
+
+
+_faces.doc = "list of increasing x (m)"
+
 REQUIRED = object()
 
 #: section -> key -> (checker, default, unit, description).  ``None`` default = optional/auto.
@@ -156,6 +167,7 @@ SCHEMA = {
     "parallel": {
         "rebalance_every": (_num(0, integer=True), 100, "steps", "steps between load-balance checks (0: never)"),
         "imbalance": (_num(1.0, lo_open=True), 1.1, "", "re-cut slabs when max/mean particles per rank exceeds this"),
+        "cuts": (_faces, None, "m", "initial inner slab faces (ranks - 1 of them; default: balanced)"),
     },
     "output": {
         "dir": (_str, "", "", "output directory (default runs/<scene name>); --out overrides"),

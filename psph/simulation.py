@@ -314,6 +314,12 @@ class Simulation:
         provisional equal-width slab, the counts are summed, and the faces placed on columns.
         """
         size = self.reducer.size
+        given = self.scene["parallel"]["cuts"]
+        if given is not None:
+            if len(given) != size - 1:
+                raise SimulationError(f"parallel.cuts = {given}: {size} ranks need {size - 1} "
+                                      f"inner faces")
+            return np.concatenate([[-math.inf], given, [math.inf]])
         x0, x1 = self.wet_box[0], self.wet_box[1]
         provisional = uniform_cuts(x0, x1, size)
         lo, hi = slab_bounds(provisional, self.reducer.rank)

@@ -120,11 +120,38 @@ def test_psph_run_two_ranks_matches_one(tmp_path):
 
 @pytest.mark.parametrize("ranks", [1, 2, 3])
 def test_halo_exchange_and_migration(ranks):
-    """Synthetic slabs (drawn in tests/mpi/halo_check.py): the halo holds exactly the
-    neighbours' particles within its width, ids travel, migration loses and duplicates
-    nothing.  The script's assertions are collective; the timeout guards against a hang."""
+    """Synthetic unit slabs, five particles each, halo width 0.3 (tests/mpi/halo_check.py).
+
+    Halo, before and after, rank 1 of 3 (``o`` owned, ``h`` halo copies)::
+
+        0 |  o   o   o   o   o  | 2      ->     h  h | o o o o o | h  h
+           1.05 1.25 1.5 1.75 1.95              .75 .95 (rank 0)   2.05 2.25 (rank 2)
+
+    Migration after every particle moves by +0.3 (rank 1)::
+
+        0 |  o  o  o  o [o]| 2 ...     ->     [o o] from rank 0 | o o o | [o o] to rank 2
+
+    The halo holds exactly the neighbours' particles within its width, ids travel, a second
+    exchange reuses the plan, migration loses and duplicates nothing.  The script's
+    assertions are collective; the timeout guards against a hang."""
     cmd = [str(MPIEXEC), "-n", str(ranks), sys.executable, str(ROOT / "tests" / "mpi" /
                                                               "halo_check.py")]
     res = subprocess.run(cmd, capture_output=True, text=True, timeout=60, env=_env())
     assert res.returncode == 0, res.stdout + res.stderr[-2000:]
     assert "OK" in res.stdout
+
+
+def test_moving_piston_across_a_slab_face(tmp):
+    """The piston's ghosts reach into rank 1's window (face at x = 0.1 m, within 7h of the
+    paddle) while it moves: 2 ranks give the 1-rank particles and gauges.
+
+    MO, not the scene's HY: with a renormalised gradient (AN, HY) the splash at the moving
+    paddle amplifies round-off by orders of magnitude, and a *serial* run whose particles
+    are merely stored in another order already differs by 1e-6 after 200 steps (measured),
+    so no decomposition could meet 1e-9 there; MO stays at 1e-15."""
+    extra = ("numerics.dx=0.027", "parallel.rebalance_every=0", "numerics.diffusion=MO")
+    one = _advance(tmp, "vertical_breakwater", 1, steps=150, extra=extra)
+    two = _advance(tmp, "vertical_breakwater", 2, steps=150,
+                   extra=extra + ("parallel.cuts=[0.1]",))
+    _same(one, two)
+    assert two["counts0"][0] < two["counts0"][1]
