@@ -1,6 +1,7 @@
 """Vertical breakwater (issue 6): small-amplitude verification and the paper's case.
 
-1. ``vertical_breakwater_small`` (H = 0.02 m) at dx = d/20, d/30, d/40: first- and second-
+1. ``vertical_breakwater_small`` (H = 0.02 m) at dx = 2 m/74, 2/111, 2/148 (about d/20,
+   d/30, d/40; the wall on a lattice line): first- and second-
    harmonic amplitudes of the wall's dynamic pressure at z/d = 0.79 and 0.93 (below SWL),
    against second-order standing-wave theory with a = H (ORACLES.md section 4), over the
    analysis window (the last 6 periods, before re-reflected waves return).
@@ -9,7 +10,7 @@
 
     NUMBA_NUM_THREADS=2 .venv/bin/python launch/validate_breakwater.py [--replot]
 
-About 25 minutes on the 2-core VM.  Writes docs/validation/breakwater.json and the figures
+Every run on 2 ranks.  About 20 minutes on the 2-core VM.  Writes docs/validation/breakwater.json and the figures
 docs/validation/breakwater_*.png (psph plot of the runs, overlaid).
 """
 import argparse
@@ -29,12 +30,17 @@ ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs" / "validation"
 D = 0.54
 HEIGHTS = (0.79, 0.93)
-RESOLUTIONS = (20, 30, 40)
+#: deeper points of the wall profile also reported
+PROFILE_HEIGHTS = (0.25, 0.5)
+#: columns between paddle and wall (2 m / dx): d/20, d/30, d/40 with the wall on a lattice line
+RESOLUTIONS = (74, 111, 148)
+RANKS = 2
 FORMS = ("MO", "AN", "HY")
 
 
 def run(scene, out, sets):
-    cmd = [str(Path(sys.executable).parent / "psph"), "run", scene, "--out", str(out),
+    bin_ = Path(sys.executable).parent
+    cmd = [str(bin_ / "mpiexec"), "-n", str(RANKS), str(bin_ / "psph"), "run", scene, "--out", str(out),
            "--set", "output.progress_s=60", "--set", "output.particles=false"]
     for kv in sets:
         cmd += ["--set", kv]
@@ -47,11 +53,16 @@ def small_amplitude(out):
     a = wall_analysis(out)
     sc = a["scene"]
     rows = []
-    for zd in HEIGHTS:
-        name = f"wall:front:z{zd:g}"
+    profile = {p["z_d"]: k for k, p in a["points"].items() if k.startswith("profile:")}
+    for zd in PROFILE_HEIGHTS + HEIGHTS:
+        if zd in HEIGHTS:
+            name = f"wall:front:z{zd:g}"
+        else:  # the profile point nearest to zd
+            near = min(profile, key=lambda z: abs(z - zd))
+            name, zd = profile[near], near
         p = a["points"][name]
         th1, th2 = theory_amplitudes(sc, zd)
-        rows.append({"z_d": zd, "p1": float(p["amp"][0]), "p2": float(p["amp"][1]),
+        rows.append({"z_d": zd, "gauge": name, "p1": float(p["amp"][0]), "p2": float(p["amp"][1]),
                      "p1_theory": float(th1), "p2_theory": float(th2),
                      "p1_error": float(p["amp"][0] / th1 - 1),
                      "p2_error": float(p["amp"][1] / th2 - 1)})
@@ -71,15 +82,15 @@ def main():
     res = {"small": [], "paper": []}
     old = json.loads((DOCS / "breakwater.json").read_text()) if args.replot else None
     for n in RESOLUTIONS:
-        out = runs / f"small_d{n}"
+        out = runs / f"small_n{n}"
         wall = old["small"][RESOLUTIONS.index(n)]["wall_s"] if old else run(
-            "vertical_breakwater_small", out, [f"numerics.dx={D / n!r}"])
+            "vertical_breakwater_small", out, [f"numerics.dx={2.0 / n!r}"])
         rows, a_wall = small_amplitude(out)
         summ = json.loads((out / "summary.json").read_text())
-        res["small"].append({"d_over_dx": n, "dx": D / n, "wall_s": wall, "rows": rows,
+        res["small"].append({"d_over_dx": D / (2.0 / n), "dx": 2.0 / n, "wall_s": wall, "rows": rows,
                              "a_wall": a_wall, "particles": summ["particles"],
                              "steps": summ["steps"]})
-        print(f"small d/{n}: {wall:.0f} s; " + "; ".join(
+        print(f"small dx = 2/{n} (d/{D * n / 2:.0f}): {wall:.0f} s; " + "; ".join(
             f"z/d {r['z_d']}: p1 {r['p1']:.2f} Pa ({100 * r['p1_error']:+.1f} %), p2 {r['p2']:.2f} "
             f"Pa ({100 * r['p2_error']:+.1f} %)" for r in rows) + f"; wall eta amplitude {a_wall:.4f} m",
             flush=True)
@@ -109,7 +120,7 @@ def main():
     figs = plot_run(dirs[0], others=dirs[1:], out=runs / "compare")
     for f in figs:
         shutil.copyfile(f, DOCS / f"breakwater_{Path(f).name}")
-    small_figs = plot_run(runs / f"small_d{RESOLUTIONS[-1]}", out=runs / "small_plots")
+    small_figs = plot_run(runs / f"small_n{RESOLUTIONS[-1]}", out=runs / "small_plots")
     for f in small_figs:
         if "profile" in Path(f).name or "series" in Path(f).name:
             shutil.copyfile(f, DOCS / f"breakwater_small_{Path(f).name}")

@@ -10,7 +10,7 @@ gauges over the last three periods:
 
     NUMBA_NUM_THREADS=2 .venv/bin/python launch/validate_flume.py [--dx 0.01] [--replot]
 
-About 17 minutes per run at dx = 0.01 on the 2-core VM.  Writes docs/validation/flume.json
+About 13 minutes per run (2 ranks) at dx = 0.01 on the 2-core VM.  Writes docs/validation/flume.json
 and flume_harmonics.png.
 """
 import argparse
@@ -36,7 +36,8 @@ H, T, D = 0.1, 0.8, 0.54
 
 
 def run(order, dx, out):
-    cmd = [str(Path(sys.executable).parent / "psph"), "run", "wave_flume", "--out", str(out),
+    bin_ = Path(sys.executable).parent
+    cmd = [str(bin_ / "mpiexec"), "-n", "2", str(bin_ / "psph"), "run", "wave_flume", "--out", str(out),
            "--set", f"wavemaker.order={order}", "--set", f"numerics.dx={dx!r}",
            "--set", "output.progress_s=60", "--set", "output.particles=false"]
     t0 = time.perf_counter()

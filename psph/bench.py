@@ -22,7 +22,11 @@ from .simulation import Simulation
 
 
 def tank_scene(n_fluid, diffusion="MO"):
-    """A square hydrostatic tank (1 m x 1 m) with about ``n_fluid`` fluid particles."""
+    """A square hydrostatic tank (1 m x 1 m) with about ``n_fluid`` fluid particles.
+
+    For HY the right wall is flagged as a structure: beta = 0 within 3h of it, a ramp over
+    the next 3h, 1 beyond, so the bench shows what skipping the gradient where beta = 0 saves.
+    """
     dx = 1.0 / round(math.sqrt(n_fluid))
     wall = 5 * dx
     return resolve({
@@ -34,7 +38,9 @@ def tank_scene(n_fluid, diffusion="MO"):
         "solid": [
             {"type": "rectangle", "x": [-wall, 1 + wall], "z": [-wall, 0.0]},
             {"type": "rectangle", "x": [-wall, 0.0], "z": [-wall, 1.2]},
-            {"type": "rectangle", "x": [1.0, 1 + wall], "z": [-wall, 1.2]},
+            # for HY the right wall is a structure, so the tank has an MO zone (beta = 0)
+            {"type": "rectangle", "x": [1.0, 1 + wall], "z": [-wall, 1.2],
+             "structure": diffusion == "HY"},
         ],
     })
 

@@ -35,7 +35,7 @@ def _describe(sim, scene, ranks, threads):
 
 
 def cmd_check(args):
-    from .simulation import Simulation, stability_warnings
+    from .simulation import Simulation, stability_warnings, wave_warnings
     path, scene = scenes.load(args.scene, args.set or [])
     sim = Simulation(scene)
     threads, _ = _threads_for(scene, sim.reducer.size)
@@ -43,7 +43,7 @@ def cmd_check(args):
         print(f"scene {path}: valid")
         for k, v in _describe(sim, scene, sim.reducer.size, threads).items():
             print(f"  {k:18s} {v}")
-        for warning in stability_warnings(scene):
+        for warning in stability_warnings(scene) + wave_warnings(scene):
             print(f"  warning: {warning}")
     return 0
 

@@ -224,6 +224,30 @@ def wet_segments(segments, solids, box, dx):
     return segments[keep]
 
 
+def off_lattice_faces(solids, dx, wet_box, near=None, tol=0.01):
+    """Axis-aligned wet faces that do not lie on a lattice line (a multiple of dx).
+
+    Such a face sits between the last fluid column and the first ghost column at other than
+    half a spacing from each; measured on the vertical breakwater, the fluid column next to it
+    then carries a pressure error of up to several hundred Pa, which wall gauges read.
+    ``near = (xmin, xmax, zmin, zmax)``: only faces that come this close to the box count
+    (the fluid's extent, widened by a few dx).  Returns ``[(axis, coordinate, offset_in_dx)]``.
+    """
+    out = []
+    if not solids:
+        return out
+    for a, b in wet_segments(union_boundary(solids), solids, wet_box, dx):
+        if near is not None and (max(a[0], b[0]) < near[0] or min(a[0], b[0]) > near[1]
+                                 or max(a[1], b[1]) < near[2] or min(a[1], b[1]) > near[3]):
+            continue
+        for axis, k in (("x", 0), ("z", 1)):
+            if abs(a[k] - b[k]) < 1e-12:
+                off = a[k] / dx - round(a[k] / dx)
+                if abs(off) > tol:
+                    out.append((axis, float(a[k]), float(off)))
+    return sorted(set(out))
+
+
 def wall_ghosts(solids, body_of_solid, dx, depth, wet_box=None, window=None, neighbours=()):
     """Ghost particles filling every solid within ``depth`` of the union's boundary.
 

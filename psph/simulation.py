@@ -61,6 +61,19 @@ def stability_warnings(scene):
     """Warnings about a scene that will run but may not behave (printed by run and check)."""
     num = scene["numerics"]
     out = []
+    regions = [_polygon(f) for f in scene["fluid"]]
+    solids = [_polygon(s_) for s_ in scene["solid"]]
+    if solids:
+        ext = np.concatenate(regions + solids)
+        box = (ext[:, 0].min(), ext[:, 0].max(), ext[:, 1].min())
+        fl = np.concatenate(regions)
+        m = 4 * num["dx"]
+        near = (fl[:, 0].min() - m, fl[:, 0].max() + m, fl[:, 1].min() - m, fl[:, 1].max() + m)
+        for axis, where, off in geometry.off_lattice_faces(solids, num["dx"], box, near=near):
+            out.append(f"a wall face at {axis} = {where:g} m lies {abs(off):.2f} dx off the "
+                       f"particle lattice (multiples of numerics.dx = {num['dx']:g}): the fluid "
+                       f"next to it, and wall gauges on it, get pressure errors; choose dx "
+                       f"dividing {abs(where):g} (docs/validation/breakwater.md)")
     if num["diffusion"] in ("AN", "HY"):
         lo, hi = kdiff.delta_an_range(num["alpha"])
         if not lo < num["delta"] < hi:

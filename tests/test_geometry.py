@@ -1,5 +1,6 @@
 """Scene geometry: wet faces, ghost layers and mirror nodes (psph/geometry.py)."""
 import numpy as np
+import pytest
 
 from psph import geometry
 
@@ -53,3 +54,15 @@ def test_corner_ghosts_are_point_reflections():
     assert corner.any()
     assert np.allclose(gh["node_x"][corner], -gh["x"][corner])
     assert np.allclose(gh["node_z"][corner], -gh["z"][corner])
+
+
+def test_faces_off_the_lattice_are_reported():
+    """The breakwater face at x = 2 m is on the lattice for dx = 2/111, off it for 0.0135."""
+    dx_on, dx_off = 2.0 / 111, 0.0135
+    solids = [geometry.rectangle(-0.6, 2.25, -0.15, 0.0), geometry.rectangle(2.0, 2.25, -0.15, 0.9)]
+    box = (-0.6, 2.25, -0.15)
+    near = (-0.05, 2.05, -0.05, 0.6)
+    assert geometry.off_lattice_faces(solids, dx_on, box, near=near) == []
+    off = geometry.off_lattice_faces(solids, dx_off, box, near=near)
+    assert [(a, round(c, 6)) for a, c, _ in off] == [("x", 2.0)]
+    assert abs(off[0][2]) == pytest.approx(0.148, abs=1e-3)

@@ -155,3 +155,15 @@ def test_moving_piston_across_a_slab_face(tmp):
                    extra=extra + ("parallel.cuts=[0.1]",))
     _same(one, two)
     assert two["counts0"][0] < two["counts0"][1]
+
+
+@pytest.mark.parametrize("form", ["GR", "FE", "HY"])
+def test_every_diffusion_term_same_on_two_ranks(tmp, form):
+    """The other formulations pass the same 1-vs-2-rank check (200 steps, standing wave;
+    for HY the right wall is a structure, so beta varies across the tank)."""
+    extra = (f"numerics.diffusion={form}", "solid.2.structure=true")
+    one = _advance(tmp, "standing_wave", 1, extra=extra)
+    two = _advance(tmp, "standing_wave", 2, extra=extra)
+    _same(one, two)
+    if form == "HY":
+        assert one["beta"].max() == 1.0 and one["beta"].min() == 0.0

@@ -173,3 +173,47 @@ def test_gr_with_eq11_matches_mo_on_the_same_scene(hydrostatic_drifts):
     mo, gr = hydrostatic_drifts["MO"], hydrostatic_drifts["GR"]
     for key in ("dz_surface", "p_rms"):
         assert gr[key] == pytest.approx(mo[key], rel=0.05), key
+
+
+def test_wave_gauge_reads_the_still_surface():
+    """A wave gauge in the resting tank reads eta = 0 within one particle spacing (the
+    fluid-fraction 1/2 level sits about half a spacing below the top particles' row)."""
+    _, sc = S.load("hydrostatic", ["numerics.dx=0.05", "time.t_end=0.02"])
+    sc["gauge"].append({"type": "wave", "name": "wg", "x": 0.5})
+    sim = Simulation(sc)
+    sim.sample_gauges()
+    assert sim.gauges.wave_names == ["wg"]
+    assert abs(sim.eta_sample[0]) < sc["numerics"]["dx"]
+
+
+@pytest.mark.slow
+def test_small_breakwater_wall_pressure_coarse(tmp_path):
+    """CI version of launch/validate_breakwater.py: the small-amplitude breakwater at
+    dx = 2/74 (d/20) on 2 ranks.  docs/validation/breakwater.md has d/30 and d/40, where the
+    first harmonic converges to within 5 %; here (measured: eta at the wall -10 %, p1 -11 to
+    -14 %, p2 -4 %) the bounds only catch a broken wavemaker, wall or gauge chain."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from psph.analysis import harmonics, read_gauges, wall_analysis
+    from psph.plots import theory_amplitudes
+    bin_ = Path(sys.executable).parent
+    out = tmp_path / "vb"
+    cmd = [str(bin_ / "mpiexec"), "-n", "2", str(bin_ / "psph"), "run", "vertical_breakwater_small",
+           "--out", str(out), "--set", f"numerics.dx={2.0 / 74!r}", "--set", "output.particles=false"]
+    env = dict(__import__("os").environ, NUMBA_NUM_THREADS="1")
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=900, env=env)
+    assert res.returncode == 0, res.stderr[-2000:]
+    a = wall_analysis(out)
+    t, cols = read_gauges(out / "gauges.csv")
+    sel = t >= a["window"][0]
+    eta1 = harmonics(t[sel], cols["wg_wall:eta"][sel], 0.8)[1][0]
+    assert eta1 == pytest.approx(0.02, rel=0.15)
+    prof = {p["z_d"]: p for k, p in a["points"].items() if k.startswith("profile:")}
+    for zd in (0.5, 0.79):
+        z = min(prof, key=lambda v: abs(v - zd))
+        th1, th2 = theory_amplitudes(a["scene"], z)
+        assert prof[z]["amp"][0] == pytest.approx(th1, rel=0.2), zd
+    z = min(prof, key=lambda v: abs(v - 0.5))
+    assert prof[z]["amp"][1] == pytest.approx(theory_amplitudes(a["scene"], z)[1], rel=0.25)
