@@ -31,20 +31,7 @@ def measure():
     comm = MPI.COMM_WORLD
     rank = comm.Get_rank()
     other = 1 - rank
-    rows = []
-    warm = np.zeros(1)
-    for _ in range(100):  # first messages set up the shared-memory channel
-        if rank == 0:
-            comm.Send(warm, dest=other)
-            comm.Recv(warm, source=other)
-        else:
-            comm.Recv(warm, source=other)
-            comm.Send(warm, dest=other)
-    for size in [8, 64, 512, 4096, 32768, 262144, 1048576, 4194304]:
-        buf = np.zeros(size // 8)
-        reps = 200 if size <= 32768 else 30
-        comm.Barrier()
-        t0 = MPI.Wtime()
+    def pingpong(buf, reps):
         for _ in range(reps):
             if rank == 0:
                 comm.Send(buf, dest=other)
@@ -52,6 +39,14 @@ def measure():
             else:
                 comm.Recv(buf, source=other)
                 comm.Send(buf, dest=other)
+
+    rows = []
+    pingpong(np.zeros(1), 100)  # the first messages set up the shared-memory channel
+    for size in [8, 64, 512, 4096, 32768, 262144, 1048576, 4194304]:
+        reps = 200 if size <= 32768 else 30
+        comm.Barrier()
+        t0 = MPI.Wtime()
+        pingpong(np.zeros(size // 8), reps)
         dt = (MPI.Wtime() - t0) / (2 * reps)
         rows.append({"bytes": size, "one_way_s": dt})
     if rank == 0:

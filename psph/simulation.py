@@ -283,6 +283,8 @@ class Simulation:
             self._restore(*restart)
         self._build_local()
         self.gauges = Gauges(scene, self.dx)
+        self.eta_sample = np.zeros(len(self.gauges.wave_x))  # last wave-gauge sample (m)
+        self.next_gauge = None  # time of the next gauge sample, kept by run_loop
         self._pack = np.empty((len(self.PARTICLE_FIELDS), 0))
         self.slabs.plan(self.x)
 

@@ -91,18 +91,22 @@ class SlabNeighbours:
                           if self.left != MPI.PROC_NULL else np.zeros(0, dtype=np.int64))
         self.send_right = (np.flatnonzero(x >= self.hi - self.width)
                            if self.right != MPI.PROC_NULL else np.zeros(0, dtype=np.int64))
-        counts = np.array([len(self.send_left), len(self.send_right)], dtype=np.int64)
+        self.n_from = self._swap_counts(len(self.send_left), len(self.send_right), 11)
+        self.messages += 2 * ((self.left != MPI.PROC_NULL) + (self.right != MPI.PROC_NULL))
+        return self.n_from[0] + self.n_from[1]
+
+    def _swap_counts(self, to_left, to_right, tag):
+        """Tell each neighbour how many rows it will get; returns [from_left, from_right]."""
+        counts = np.array([to_left, to_right], dtype=np.int64)
         from_right = np.zeros(1, dtype=np.int64)
         from_left = np.zeros(1, dtype=np.int64)
         t0 = MPI.Wtime()
-        self.cart.Sendrecv(counts[0:1], dest=self.left, sendtag=11, recvbuf=from_right,
-                           source=self.right, recvtag=11)
-        self.cart.Sendrecv(counts[1:2], dest=self.right, sendtag=12, recvbuf=from_left,
-                           source=self.left, recvtag=12)
+        self.cart.Sendrecv(counts[0:1], dest=self.left, sendtag=tag, recvbuf=from_right,
+                           source=self.right, recvtag=tag)
+        self.cart.Sendrecv(counts[1:2], dest=self.right, sendtag=tag + 1, recvbuf=from_left,
+                           source=self.left, recvtag=tag + 1)
         self.comm_s += MPI.Wtime() - t0
-        self.messages += 2 * ((self.left != MPI.PROC_NULL) + (self.right != MPI.PROC_NULL))
-        self.n_from = [int(from_left[0]), int(from_right[0])]
-        return self.n_from[0] + self.n_from[1]
+        return [int(from_left[0]), int(from_right[0])]
 
     def exchange(self, fields):
         """Send the planned columns of ``fields`` (float64[nfield, n_owned]); return the halo.
@@ -161,16 +165,10 @@ class SlabNeighbours:
         nfield = columns.shape[0]
         out_l = np.ascontiguousarray(columns[:, go_left])
         out_r = np.ascontiguousarray(columns[:, go_right])
-        counts = np.array([out_l.shape[1], out_r.shape[1]], dtype=np.int64)
-        n_r = np.zeros(1, dtype=np.int64)
-        n_l = np.zeros(1, dtype=np.int64)
+        n_l, n_r = self._swap_counts(out_l.shape[1], out_r.shape[1], 31)
+        in_r = np.empty((nfield, n_r))
+        in_l = np.empty((nfield, n_l))
         t0 = MPI.Wtime()
-        self.cart.Sendrecv(counts[0:1], dest=self.left, sendtag=31, recvbuf=n_r,
-                           source=self.right, recvtag=31)
-        self.cart.Sendrecv(counts[1:2], dest=self.right, sendtag=32, recvbuf=n_l,
-                           source=self.left, recvtag=32)
-        in_r = np.empty((nfield, int(n_r[0])))
-        in_l = np.empty((nfield, int(n_l[0])))
         self.cart.Sendrecv(out_l, dest=self.left, sendtag=33, recvbuf=in_r, source=self.right,
                            recvtag=33)
         self.cart.Sendrecv(out_r, dest=self.right, sendtag=34, recvbuf=in_l, source=self.left,

@@ -22,6 +22,7 @@ import numpy as np
 from psph.parallel.decomposition import uniform_cuts
 from psph.parallel.halo import SlabNeighbours
 from psph.parallel.reducer import world
+from vote import collective_result
 
 
 def main():
@@ -64,11 +65,7 @@ def main():
     if not np.array_equal(total, expect):
         errors.append("migration lost or duplicated particles")
 
-    report = comm.allgather(errors)
-    failed = [f"rank {r}: {e}" for r, errs in enumerate(report) for e in errs]
-    if rank == 0:
-        print("\n".join(failed) if failed else f"halo and migration OK on {size} ranks")
-    return 1 if failed else 0
+    return collective_result(comm, errors, f"halo and migration OK on {size} ranks")
 
 
 if __name__ == "__main__":

@@ -16,6 +16,7 @@ import numpy as np
 
 from psph.io.hdf5 import SNAPSHOT_FIELDS, RunFile, read_checkpoint, write_checkpoint
 from psph.parallel.reducer import world
+from vote import collective_result
 
 
 def rows_of(rank):
@@ -69,11 +70,7 @@ def main():
                 errors.append("gauge series differ")
         if not np.array_equal(arrays["x"], want["position"][:, 0]):
             errors.append("checkpoint x differs")
-    report = comm.allgather(errors)
-    failed = [f"rank {r}: {e}" for r, errs in enumerate(report) for e in errs]
-    if rank == 0:
-        print("\n".join(failed) if failed else f"io round trip OK ({driver}, {size} ranks)")
-    return 1 if failed else 0
+    return collective_result(comm, errors, f"io round trip OK ({driver}, {size} ranks)")
 
 
 if __name__ == "__main__":
