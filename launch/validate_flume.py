@@ -74,6 +74,9 @@ def main():
     if not args.replot:
         for order in (2, 1):
             walls[order] = run(order, args.dx, runs / f"order{order}")
+    else:
+        old = json.loads((DOCS / "flume.json").read_text())
+        walls = {o: old[f"order{o}"].get("wall_s") for o in (2, 1)}
     L = waves.wavelength(T, D)
     k = 2 * math.pi / L
     k2 = waves.wavenumber(T / 2, D)
@@ -118,6 +121,37 @@ def main():
     fig.suptitle(f"wave flume: H = {H} m, T = {T} s, d = {D} m, dx = {args.dx} m (H/dx = {H / args.dx:.0f})")
     fig.tight_layout()
     fig.savefig(DOCS / "flume_harmonics.png", dpi=110)
+    write_table(res)
+
+
+def write_table(res):
+    """The flume section of docs/validation/breakwater.md, between its markers."""
+    lines = [f"`wave_flume`: H = {H} m, T = {T} s, d = {D} m (L = {res['L']:.3f} m), dx = "
+             f"{res['dx']} m (H/dx = {res['H_over_dx']:.0f}), AN, alpha = 0.002, 2 ranks. H is the "
+             f"mean crest-to-trough height of the last 3 periods (t = 4.8-7.2 s); a2 is the "
+             f"second-harmonic amplitude of eta from a fit over the same window.", "",
+             "| paddle stroke | run time (s) | H at x = 3 L (m) | error vs 0.1 m "
+             "| a2 mean, x <= 1.8 m (mm) | a2 spread along x (std/mean) |",
+             "|---|---|---|---|---|---|"]
+    for order, name in ((2, "Madsen (order 2)"), (1, "sinusoidal (order 1)")):
+        r = res[f"order{order}"]
+        wall = f"{r['wall_s']:.0f}" if r.get("wall_s") else "-"
+        lines.append(f"| {name} | {wall} | {r['H_3L']:.4f} (x = {r['x_3L']:.2f} m) | "
+                     f"{100 * r['H_3L_error']:+.1f} % | {1e3 * r['a2_mean_near']:.2f} | "
+                     f"{100 * r['a2_spread_near']:.0f} % |")
+    lines += ["", f"Bound second harmonic of the target (Stokes 3rd order): "
+              f"{1e3 * res['bound_a2_stokes3']:.2f} mm. Beat length of a free second harmonic "
+              f"against the bound one: 2 pi / |2k - k2| = {res['beat_length']:.3f} m. The free "
+              f"second harmonic travels at its own group velocity (about 0.31 m/s), so by the "
+              f"window it has reached only about 1.8 m: the spread is taken over x <= 1.8 m.",
+              "", "![wave height and second harmonic along the flume](flume_harmonics.png)"]
+    page = DOCS / "breakwater.md"
+    text = page.read_text()
+    begin, end = "<!-- flume:begin -->", "<!-- flume:end -->"
+    if begin in text:
+        head, rest = text.split(begin, 1)
+        _, tail = rest.split(end, 1)
+        page.write_text(head + begin + "\n" + "\n".join(lines) + "\n" + end + tail)
 
 
 if __name__ == "__main__":
