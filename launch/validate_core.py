@@ -21,7 +21,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from psph import scene as S  # noqa: E402
-from psph.analysis import fit_damped_cosine, project_damped_cosine  # noqa: E402
+from psph.analysis import fit_damped_cosine, project_damped_cosine, record_standing_wave  # noqa: E402
 from psph.simulation import Simulation, run_loop  # noqa: E402
 
 RHO0, G = 1000.0, 9.81
@@ -30,19 +30,7 @@ DOCS = Path(__file__).resolve().parents[1] / "docs" / "validation"
 
 def standing_wave(n_per_depth, extra=()):
     d = 0.5
-    _, sc = S.load("standing_wave", [f"numerics.dx={d / n_per_depth!r}", *extra])
-    sim = Simulation(sc)
-    ts, ps, xc = [], [], []
-
-    def cb(t, p):
-        ts.append(t)
-        ps.append(sim.gauges.dynamic(p, RHO0, G))
-        xc.append(float(np.sum(sim.m * sim.x) / np.sum(sim.m)))
-
-    t0 = time.perf_counter()
-    run_loop(sim, sc["time"]["t_end"], on_gauges=cb, gauge_dt=sc["output"]["gauge_dt"])
-    wall = time.perf_counter() - t0
-    t, p, xc = np.array(ts), np.array(ps), np.array(xc)
+    sc, sim, t, p, xc, wall = record_standing_wave([f"numerics.dx={d / n_per_depth!r}", *extra])
     k = math.pi / (sc["initial"]["tank"][1] - sc["initial"]["tank"][0])
     omega0 = math.sqrt(G * k * math.tanh(k * d))
     fit = fit_damped_cosine(t, xc, omega0)

@@ -223,3 +223,30 @@ def wall_analysis(run_dir, periods=6, harmonics_m=3):
         k = int(np.argmax(series[swl]))
         out["profile"] = {"z_d": z_d, "dp": series[:, k], "t": float(t[sel][k])}
     return out
+
+
+def record_standing_wave(overrides=()):
+    """Run the shipped standing-wave scene; record wall dp and the fluid's centre of mass.
+
+    The horizontal centre of mass x_c(t) = sum m x / sum m of mode 1 oscillates as
+    (2 a / (pi^2 d)) cos(wt) about the middle: an integral of the whole field, free of the
+    acoustic noise a point gauge sees, so w and the decay rate are fitted on it.
+    Returns ``(scene, sim, t, dp, x_c, wall_s)``; dp is (n_samples, n_gauge_points).
+    """
+    import time
+
+    from . import scene as scenes
+    from .simulation import Simulation, run_loop
+    _, sc = scenes.load("standing_wave", list(overrides))
+    sim = Simulation(sc)
+    rho0, g = sc["physics"]["rho0"], sc["physics"]["g"]
+    ts, ps, xc = [], [], []
+
+    def on_gauges(t, p):
+        ts.append(t)
+        ps.append(sim.gauges.dynamic(p, rho0, g))
+        xc.append(float(np.sum(sim.m * sim.x) / np.sum(sim.m)))
+
+    t0 = time.perf_counter()
+    run_loop(sim, sc["time"]["t_end"], on_gauges=on_gauges, gauge_dt=sc["output"]["gauge_dt"])
+    return sc, sim, np.array(ts), np.array(ps), np.array(xc), time.perf_counter() - t0

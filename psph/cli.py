@@ -3,7 +3,6 @@
 Every failure ends with exit status 1 and one line on stderr naming the cause.
 """
 import argparse
-import os
 import shutil
 import sys
 from pathlib import Path
@@ -11,13 +10,6 @@ from pathlib import Path
 from . import __version__
 from . import scene as scenes
 from .scene import SceneError
-
-
-def _threads_for(scene, ranks):
-    """Numba threads per rank: the scene's, else cores // ranks (at least 1)."""
-    cores = os.cpu_count() or 1
-    n = scene["numerics"]["threads"] or max(1, cores // ranks)
-    return n, n * ranks > cores
 
 
 def _describe(sim, scene, ranks, threads):
@@ -35,10 +27,11 @@ def _describe(sim, scene, ranks, threads):
 
 
 def cmd_check(args):
+    from .runner import threads_per_rank
     from .simulation import Simulation, stability_warnings, wave_warnings
     path, scene = scenes.load(args.scene, args.set or [])
     sim = Simulation(scene)
-    threads, _ = _threads_for(scene, sim.reducer.size)
+    threads, _ = threads_per_rank(scene, sim.reducer.size)
     if sim.reducer.rank == 0:
         print(f"scene {path}: valid")
         for k, v in _describe(sim, scene, sim.reducer.size, threads).items():

@@ -316,9 +316,10 @@ def wall_ghosts(solids, body_of_solid, dx, depth, wet_box=None, window=None, nei
             "nx": n[:, 0], "nz": n[:, 1], "ds": ds, "body": body}
 
 
-def distance_to_solids(px, pz, solids):
-    """Distance from each point to the boundary of the union of ``solids`` (inf if none)."""
-    if not solids:
+def distance_to_segments(px, pz, segments):
+    """Distance from each point to the nearest of ``segments`` (inf if there are none)."""
+    if len(segments) == 0:
         return np.full(len(px), np.inf)
-    _, dist, _ = nearest_on_segments(np.asarray(px), np.asarray(pz), union_boundary(solids))
+    _, dist, _ = nearest_on_segments(np.asarray(px), np.asarray(pz), segments)
     return dist
+

@@ -39,6 +39,16 @@ def _summary(sim, scene, path, status, wall_s, threads):
     }
 
 
+def threads_per_rank(scene, ranks):
+    """Numba threads per rank: ``numerics.threads``, else cores // ranks (at least 1).
+
+    Returns ``(threads, oversubscribed)``, the latter when ranks x threads exceed the cores.
+    """
+    cores = os.cpu_count() or 1
+    n = scene["numerics"]["threads"] or max(1, cores // ranks)
+    return n, n * ranks > cores
+
+
 def _fault_hook(rank):
     """``PSPH_INJECT_FAULT=RANK:STEP`` makes RANK raise at STEP: the fault-handling test's hook."""
     spec = os.environ.get("PSPH_INJECT_FAULT", "")
@@ -65,7 +75,6 @@ def _abort_run(comm, out_dir, exc):
     if out_dir is not None:
         path = Path(out_dir) / "summary.json"
         try:
-            import json
             summ = json.loads(path.read_text()) if path.exists() else {}
         except (OSError, ValueError):
             summ = {}
@@ -89,10 +98,10 @@ def run_scene(name_or_path, out=None, overrides=(), restart=None, comm=None):
     comm = comm if comm is not None else world()
     rank, size = comm.Get_rank(), comm.Get_size()
     path, scene = scenes.load(name_or_path, overrides)
-    cores = os.cpu_count() or 1
-    threads = scene["numerics"]["threads"] or max(1, cores // size)
-    if threads * size > cores and rank == 0:
-        print(f"psph: warning: {size} ranks x {threads} threads exceed the {cores} cores",
+    threads, oversubscribed = threads_per_rank(scene, size)
+    if oversubscribed and rank == 0:
+        print(f"psph: warning: {size} ranks x {threads} threads exceed the "
+              f"{os.cpu_count()} cores",
               file=sys.stderr)
     threads = min(threads, numba.config.NUMBA_NUM_THREADS)
     numba.set_num_threads(threads)
@@ -216,7 +225,7 @@ def _run(comm, path, scene, out_dir, threads, restart=None):
             return True  # the same step on every rank
         votes = sim_.reducer.max_flags([stop.name is not None, due])
         if votes[1] and not votes[0]:
-            checkpoint(getattr(sim_, "next_gauge", None))
+            checkpoint(sim_.next_gauge)
         return bool(votes[0])
 
     if restart is None:
@@ -225,7 +234,7 @@ def _run(comm, path, scene, out_dir, threads, restart=None):
     status = "completed"
     code = 0
     try:
-        wall_loop, next_gauge = run_loop(sim, t_end, on_gauges=on_gauges,
+        _, next_gauge = run_loop(sim, t_end, on_gauges=on_gauges,
                                          on_progress=on_progress,
                                          progress_s=out["progress_s"], gauge_dt=out["gauge_dt"],
                                          on_step=on_step, next_gauge=clock["next_gauge"])

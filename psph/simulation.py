@@ -24,7 +24,7 @@ from .kernels.walls import fill_ghosts
 from .parallel.decomposition import balanced_cuts, imbalance, slab_bounds, uniform_cuts
 from .parallel.halo import SlabNeighbours
 from .parallel.reducer import Reducer, world
-from .waves import PistonSignal
+from .waves import PistonSignal, validity_warnings
 
 
 class SimulationError(RuntimeError):
@@ -35,6 +35,15 @@ def _polygon(entry):
     if entry["type"] == "rectangle":
         return geometry.rectangle(entry["x"][0], entry["x"][1], entry["z"][0], entry["z"][1])
     return np.asarray(entry["vertices"], dtype=np.float64)
+
+
+def scene_polygons(scene):
+    """The fluid regions and solids as polygons, and the wet box ``(xmin, xmax, zmin)``: the
+    x-range of everything drawn, open upwards from its lowest point (geometry.wet_segments)."""
+    regions = [_polygon(f) for f in scene["fluid"]]
+    solids = [_polygon(s) for s in scene["solid"]]
+    extent = np.concatenate(regions + solids)
+    return regions, solids, (extent[:, 0].min(), extent[:, 0].max(), extent[:, 1].min())
 
 
 def sound_speed(scene):
@@ -61,11 +70,8 @@ def stability_warnings(scene):
     """Warnings about a scene that will run but may not behave (printed by run and check)."""
     num = scene["numerics"]
     out = []
-    regions = [_polygon(f) for f in scene["fluid"]]
-    solids = [_polygon(s_) for s_ in scene["solid"]]
+    regions, solids, box = scene_polygons(scene)
     if solids:
-        ext = np.concatenate(regions + solids)
-        box = (ext[:, 0].min(), ext[:, 0].max(), ext[:, 1].min())
         fl = np.concatenate(regions)
         m = 4 * num["dx"]
         near = (fl[:, 0].min() - m, fl[:, 0].max() + m, fl[:, 1].min() - m, fl[:, 1].max() + m)
@@ -87,17 +93,18 @@ def wave_warnings(scene):
     wm = scene["wavemaker"]
     if wm["type"] == "none":
         return []
-    from .waves import validity_warnings
     return [f"wavemaker: {w}" for w in validity_warnings(
         wm["height"], wm["period"], scene["water"]["depth"], max(wm["order"], wm["theory"]),
         scene["physics"]["g"])]
 
 
-def beta_field(scene, x, z, structures, h):
+def beta_field(scene, x, z, structure_segments, h):
     """Per-particle weight beta of the renormalised gradient (MODEL.md section 3).
 
     MO, GR, FE, none: 0.  AN: 1.  HY: 0 within ``hy_mo_width`` of a structure wall, a linear
     ramp over ``hy_ramp_width``, 1 beyond (defaults 3h each); 1 everywhere without structures.
+    ``structure_segments``: the boundary of the union of the structures
+    (:func:`geometry.union_boundary`), computed once, since HY calls this every step.
     """
     kind = scene["numerics"]["diffusion"]
     if kind == "AN":
@@ -106,7 +113,7 @@ def beta_field(scene, x, z, structures, h):
         return np.zeros_like(x)
     mo = scene["numerics"]["hy_mo_width"] or SUPPORT * h
     ramp = scene["numerics"]["hy_ramp_width"] or SUPPORT * h
-    r = geometry.distance_to_solids(x, z, structures)
+    r = geometry.distance_to_segments(x, z, structure_segments)
     return np.clip((r - mo) / ramp, 0.0, 1.0)
 
 
@@ -240,9 +247,10 @@ class Simulation:
         self.delta = num["delta"]
         self.cell = cell_size(self.h)
 
-        self.regions = [_polygon(f) for f in scene["fluid"]]
-        self.solids = [_polygon(s) for s in scene["solid"]]
-        self.structures = [p for p, s in zip(self.solids, scene["solid"]) if s["structure"]]
+        self.regions, self.solids, self.wet_box = scene_polygons(scene)
+        structures = [p for p, s in zip(self.solids, scene["solid"]) if s["structure"]]
+        self.structure_segments = (geometry.union_boundary(structures) if structures
+                                   else np.zeros((0, 2, 2)))
         wm = scene["wavemaker"]
         self.piston = None
         self.piston_index = None
@@ -254,7 +262,6 @@ class Simulation:
         damp = scene["damping"]
         self.damping = (damp["x"], damp["sigma"]) if damp["x"] and damp["sigma"] > 0 else None
         extent = np.concatenate(self.regions + self.solids)
-        self.wet_box = (extent[:, 0].min(), extent[:, 0].max(), extent[:, 1].min())
         # room above for run-up and splashes; a particle beyond the box is an escape
         span_z = extent[:, 1].max() - extent[:, 1].min()
         self.box = (extent[:, 0].min() - self.cell, extent[:, 0].max() + self.cell,
@@ -277,7 +284,7 @@ class Simulation:
             if self.reducer.sum(len(self.x)) == 0:
                 raise SimulationError("the fluid regions contain no particle at this dx")
             self._initial_state()
-            self.beta = beta_field(scene, self.x, self.z, self.structures, self.h)
+            self.beta = beta_field(scene, self.x, self.z, self.structure_segments, self.h)
             self.mass0 = self.reducer.sum(float(self.m.sum()))
         else:
             self._restore(*restart)
@@ -298,9 +305,7 @@ class Simulation:
             a = int(sum(counts[:rank]))
             rows = slice(a, a + counts[rank])
         else:
-            edges = self._column_edges()
-            hist = np.histogram(np.clip(arrays["x"], edges[0], edges[-1]), bins=edges)[0]
-            cuts = balanced_cuts(edges, hist.astype(np.float64), size)
+            cuts = self._balanced_cuts(arrays["x"], summed=True)  # every rank read them all
             lo, hi = slab_bounds(cuts, rank)
             rows = np.flatnonzero((arrays["x"] >= lo) & (arrays["x"] < hi))
         self.slabs = SlabNeighbours(self.comm, cuts, self.halo_width)
@@ -339,15 +344,21 @@ class Simulation:
         provisional = uniform_cuts(x0, x1, size)
         lo, hi = slab_bounds(provisional, self.reducer.rank)
         _, x, _ = geometry.fluid_lattice(self.regions, self.solids, self.dx, window=(lo, hi))
-        edges = self._column_edges()
-        counts = np.histogram(np.clip(x, edges[0], edges[-1]), bins=edges)[0].astype(np.float64)
-        return balanced_cuts(edges, self.reducer.sum(counts), size)
+        return self._balanced_cuts(x, summed=False)
 
-    def _column_edges(self):
-        """Lattice column edges (multiples of dx) spanning the flume."""
+    def _balanced_cuts(self, x, summed):
+        """Faces on lattice columns (multiples of dx) that balance the particle count.
+
+        ``x``: positions counted here; ``summed = False`` when each rank holds only its own,
+        so the column counts are added over the ranks first.
+        """
         i0 = math.floor(self.box[0] / self.dx)
         i1 = math.ceil(self.box[1] / self.dx)
-        return np.arange(i0, i1 + 1) * self.dx
+        edges = np.arange(i0, i1 + 1) * self.dx
+        counts = np.histogram(np.clip(x, edges[0], edges[-1]), bins=edges)[0].astype(np.float64)
+        if not summed:
+            counts = self.reducer.sum(counts)
+        return balanced_cuts(edges, counts, self.reducer.size)
 
     def _check_slab_widths(self, cuts):
         inner = np.diff(cuts[1:-1])
@@ -390,7 +401,7 @@ class Simulation:
         self.ghost_ww = np.zeros(ng)
         self.ghost_awx = np.zeros(ng)
         self.ghost_awz = np.zeros(ng)
-        self.ghost_beta = beta_field(self.scene, gh["x"], gh["z"], self.structures, self.h)
+        self.ghost_beta = beta_field(self.scene, gh["x"], gh["z"], self.structure_segments, self.h)
         self.ghost_owned = (gh["x"] >= self.slabs.lo) & (gh["x"] < self.slabs.hi)
         self._move_bodies(self.t)
         xa = max(self.box[0], self.slabs.lo - self.halo_width - self.cell)
@@ -425,13 +436,16 @@ class Simulation:
         """Ghosts of the whole flume (each counted by the rank whose slab holds it)."""
         return self.reducer.sum(int(self.ghost_owned.sum()))
 
-    def _packed(self):
-        """The particle fields packed as rows (persistent buffer) for transfers."""
+    def _packed(self, stage=()):
+        """The particle fields packed as rows (persistent buffer) for transfers.
+
+        ``stage``: arrays that replace the leading fields (x, z, u, w, rho of an RK stage).
+        """
         n = len(self.x)
         if self._pack.shape[1] != n:
             self._pack = np.empty((len(self.PARTICLE_FIELDS), n))
         for row, name in enumerate(self.PARTICLE_FIELDS):
-            self._pack[row] = getattr(self, name)
+            self._pack[row] = stage[row] if row < len(stage) else getattr(self, name)
         return self._pack
 
     def _unpack(self, columns):
@@ -454,18 +468,15 @@ class Simulation:
         self._set_all(np.concatenate([cols[:, keep], arrived], axis=1))
         self.slabs.plan(self.x)
 
-    def rebalance(self, force=False):
+    def rebalance(self):
         """Re-cut the slab faces by particle count when max/mean exceeds ``parallel.imbalance``.
 
-        Returns True when the faces moved.  Ghosts and the grid are rebuilt for the new slab.
+        Returns True when it re-cut.  Ghosts and the grid are rebuilt for the new slab.
         """
         counts = self.comm.allgather(len(self.x))
-        if not force and imbalance(counts) <= self.scene["parallel"]["imbalance"]:
+        if imbalance(counts) <= self.scene["parallel"]["imbalance"]:
             return False
-        edges = self._column_edges()
-        local = np.histogram(np.clip(self.x, edges[0], edges[-1]), bins=edges)[0]
-        cuts = balanced_cuts(edges, self.reducer.sum(local.astype(np.float64)),
-                             self.reducer.size)
+        cuts = self._balanced_cuts(self.x, summed=False)
         self._check_slab_widths(cuts)
         cols = self.slabs.redistribute(self.x, self._all_columns(), cuts)
         self._set_all(cols)
@@ -542,9 +553,7 @@ class Simulation:
         ``x, z, u, w, rho`` are the owned particles' (stage) state; collective over ranks.
         """
         nown = len(x)
-        pack = self._packed()
-        pack[0], pack[1], pack[2], pack[3], pack[4] = x, z, u, w, rho
-        halo = self.slabs.exchange(pack)
+        halo = self.slabs.exchange(self._packed((x, z, u, w, rho)))
         nh = halo.shape[1]
         nf = nown + nh
         gh = self.ghosts
@@ -560,7 +569,7 @@ class Simulation:
         kind_own = np.concatenate([np.zeros(nown, np.int8), np.ones(nh + ng, np.int8)])
         s = {
             "x": allx[order], "z": allz[order], "kind": kind[order],
-            "kind_own": kind_own[order], "nown": nown, "nfluid": nf,
+            "kind_own": kind_own[order],
             "order": order, "cell_start": cell_start, "cell_of": cell_of,
             "beta_halo": halo[6].copy(),
         }
@@ -598,7 +607,6 @@ class Simulation:
             vals[1, gpos] = gu
             vals[2, gpos] = gw
             srho[gpos] = grho
-            s["ghost_status"] = status
         s["p"] = vals[0]
         s["u"] = vals[1]
         s["w"] = vals[2]
@@ -695,7 +703,7 @@ class Simulation:
         """
         if self.diffusion == "HY":
             # beta is a field of position: particles carry the value of where they are
-            self.beta = beta_field(self.scene, self.x, self.z, self.structures, self.h)
+            self.beta = beta_field(self.scene, self.x, self.z, self.structure_segments, self.h)
         self._reorder()
         self.slabs.plan(self.x)
         x0, z0, u0, w0, r0 = self.x, self.z, self.u, self.w, self.rho

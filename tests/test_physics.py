@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from psph import scene as S
-from psph.analysis import fit_damped_cosine, project_damped_cosine
+from psph.analysis import fit_damped_cosine, project_damped_cosine, record_standing_wave
 from psph.simulation import Simulation, run_loop
 
 RHO0, G = 1000.0, 9.81
@@ -45,23 +45,8 @@ def test_hydrostatic_tank_holds(hydrostatic_run):
 
 
 def _standing_wave(overrides=()):
-    """Run the shipped standing-wave scene; record wall dp and the fluid's centre of mass.
-
-    The horizontal centre of mass x_c(t) = sum m x / sum m of mode 1 oscillates as
-    (2 a / (pi^2 d)) cos(wt) about the middle: an integral of the whole field, free of the
-    acoustic noise a point gauge sees, so w and the decay rate are fitted on it.
-    """
-    _, sc = S.load("standing_wave", list(overrides))
-    sim = Simulation(sc)
-    ts, ps, xc = [], [], []
-
-    def on_gauges(t, p):
-        ts.append(t)
-        ps.append(sim.gauges.dynamic(p, RHO0, G))
-        xc.append(float(np.sum(sim.m * sim.x) / np.sum(sim.m)))
-
-    run_loop(sim, sc["time"]["t_end"], on_gauges=on_gauges, gauge_dt=sc["output"]["gauge_dt"])
-    return sc, sim, np.array(ts), np.array(ps), np.array(xc)
+    """The shipped standing wave, recorded (:func:`psph.analysis.record_standing_wave`)."""
+    return record_standing_wave(overrides)[:5]
 
 
 @pytest.fixture(scope="module")

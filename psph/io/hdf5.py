@@ -58,7 +58,7 @@ class _Rows:
             return h5py.File(path, mode, driver="mpio", comm=self.comm)
         return h5py.File(path, mode) if self.comm.Get_rank() == 0 else None
 
-    def write(self, group, name, local, offset, total, counts):
+    def write(self, group, name, local, offset, total):
         """Create dataset ``name`` of ``total`` rows in ``group`` and fill it by rank."""
         local = np.ascontiguousarray(local)
         shape = (total,) + local.shape[1:]
@@ -147,7 +147,6 @@ class RunFile:
         self.gauge_written = 0
         self.gauge_offset = 0
         self.has_topology = False
-        self.write_s = 0.0
         if resume_before is not None and self.path.exists():
             self._reopen(resume_before)
             return
@@ -235,23 +234,21 @@ class RunFile:
 
         ``fields`` maps every name of :data:`SNAPSHOT_FIELDS` to this rank's rows.
         """
-        import time
-        t0 = time.perf_counter()
         n_local = len(fields["id"])
-        total, offset, counts = _layout(self.comm, n_local)
+        total, offset, _ = _layout(self.comm, n_local)
         name = f"{len(self.snapshots):06d}"
         if not self.has_topology:
             # polyvertex connectivity 0..N-1, shared by every snapshot (N never changes)
             self.rows.write(self.f.require_group("topology") if self.f is not None else None,
                             "vertices", np.arange(offset, offset + n_local, dtype=np.int64),
-                            offset, total, counts)
+                            offset, total)
             self.has_topology = True
         grp = self.f.create_group(f"snapshots/{name}") if self.f is not None else None
         if grp is not None:
             grp.attrs["t"] = t
             grp.attrs["step"] = step
         for key in SNAPSHOT_FIELDS:
-            dset = self.rows.write(grp, key, fields[key], offset, total, counts)
+            dset = self.rows.write(grp, key, fields[key], offset, total)
             if dset is not None:
                 dset.attrs["unit"] = SNAPSHOT_FIELDS[key][0]
         self._flush_gauges()
@@ -260,7 +257,6 @@ class RunFile:
         self.snapshots.append((name, t, step, total))
         if self.comm.Get_rank() == 0:
             write_xdmf(self.path.with_suffix(".xdmf"), self.path.name, self.snapshots)
-        self.write_s += time.perf_counter() - t0
 
     def close(self):
         self._flush_gauges()
@@ -340,7 +336,7 @@ def write_checkpoint(path, comm, driver, state, particles):
             f.attrs[k] = v
         f.attrs["rank_counts"] = np.asarray(counts, dtype=np.int64)
     for key in CHECKPOINT_FIELDS:
-        rows.write(f, key, particles[key], offset, total, counts)
+        rows.write(f, key, particles[key], offset, total)
     if f is not None:
         f.attrs["complete"] = 1
         f.close()
