@@ -20,8 +20,9 @@ xmin, zmin, ncx, ncz = sim.grid
 out = np.empty((3, len(gh["x"])))
 status = np.empty(len(gh["x"]), dtype=np.int64)
 t_src = median(lambda: sim._sources(*st))
-t_mls = median(lambda: mls_interpolate(gh["node_x"], gh["node_z"], s["x"], s["z"], s["V"], s["kind"],
-                                       s["vals"], xmin, zmin, sim.cell, ncx, s["cell_start"], sim.h, out,
+t_mls = median(lambda: mls_interpolate(gh["node_x"], gh["node_z"], gh["node_x"], gh["node_z"], s["x"],
+                                       s["z"], s["V"], s["kind"], s["vx"], s["vz"], s["group"], s["vals"],
+                                       xmin, zmin, sim.cell, ncx, s["cell_start"], s["walls"], sim.h, out,
                                        status))
 t_rates = median(lambda: sim._rates(*st, s))
 tot = t_src + t_rates

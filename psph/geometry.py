@@ -1,24 +1,31 @@
-"""Scene geometry on plain NumPy arrays: polygons, the particle lattice and the wall ghosts.
+"""Scene geometry on plain NumPy arrays: polygons, fluid filling, wall faces and ghosts.
 
-Everything here runs once at start-up.  All particles live on one global lattice of spacing
-dx with nodes at ((i + 1/2) dx, (k + 1/2) dx), so a wall drawn on a multiple of dx sits half a
-spacing from the nearest fluid particle and ghost, and a particle's global id is its lattice
-index (independent of how the flume is later cut into slabs).
+Everything here runs once at start-up (and at a re-cut).  The boundary treatment it builds is
+described in docs/model.md (section "Solid walls") and docs/architecture.md:
 
-Ghosts (MODEL.md section 5; Marrone et al. 2011): every lattice node inside the union of the
-solids whose distance to the union's *wet* boundary (the faces fluid can reach, :func:`wet_segments`)
-is below the kernel support 3h is a ghost.  Its interpolation node is its mirror image through
-the nearest wet boundary point (through a vertex,
-i.e. a point reflection, in the corner regions of the fluid), its normal points from the node
-into the solid, and ``d_s`` is its distance to the wall.
+* Solids are closed polygons, oriented counter-clockwise, so that along every boundary
+  segment the solid lies on the left and ``n = (-t_z, t_x)`` points into it.
+* The *wall faces* are the wet pieces of the boundary of the union of the solids
+  (:func:`wall_faces`), collinear neighbours merged, with their neighbours across each vertex
+  and whether that vertex is salient (the solid's interior angle below 180 degrees) or
+  re-entrant.  A face is *thin* where the solid behind it is thinner than the ghost depth:
+  fluid on the far side could then be within reach, so pairs near it are tested for
+  visibility (:mod:`psph.kernels.visibility`).
+* Ghosts are generated per face, not taken from the fluid lattice (:func:`face_ghosts`):
+  layers parallel to the face at depths (l + 1/2) dx behind it, spaced L/round(L/dx) along
+  it, each mirrored through its foot point on the face.  At a re-entrant vertex the wedge
+  the two layers leave open is filled (a lattice for a right angle, rings otherwise) with
+  ghosts mirrored through the vertex; at a salient vertex the two layers overlap and each
+  point is kept by the nearer face.  A ghost serves exactly one face (or one wedge): a plate
+  thinner than the ghost depth has a full set of layers behind each of its faces, and the
+  visibility rule keeps each side's ghosts away from the other side's fluid.
+* Fluid regions are filled on a lattice of their own, anchored at the region's lower-left
+  corner with spacings W/round(W/dx) and H/round(H/dx), so a region drawn against a wall
+  starts half a spacing from it whatever the wall's coordinate.
 """
 import math
 
 import numpy as np
-
-#: Offset of lattice nodes from multiples of dx.
-LATTICE_OFFSET = 0.5
-
 
 def rectangle(x0, x1, z0, z1):
     """Counter-clockwise vertices of an axis-aligned rectangle."""
@@ -43,27 +50,6 @@ def points_in_polygon(px, pz, poly):
             xint = xa + (pz - za) * (xb - xa) / (zb - za)
         inside ^= crosses & (px < xint)
     return inside
-
-
-def lattice_in_box(xlo, xhi, zlo, zhi, dx):
-    """Lattice indices (i, k) and positions of the nodes inside [xlo, xhi] x [zlo, zhi]."""
-    i0 = int(np.floor(xlo / dx - LATTICE_OFFSET)) - 1
-    i1 = int(np.ceil(xhi / dx - LATTICE_OFFSET)) + 1
-    k0 = int(np.floor(zlo / dx - LATTICE_OFFSET)) - 1
-    k1 = int(np.ceil(zhi / dx - LATTICE_OFFSET)) + 1
-    ii, kk = np.meshgrid(np.arange(i0, i1 + 1), np.arange(k0, k1 + 1))
-    ii = ii.ravel()
-    kk = kk.ravel()
-    x = (ii + LATTICE_OFFSET) * dx
-    z = (kk + LATTICE_OFFSET) * dx
-    keep = (x >= xlo) & (x <= xhi) & (z >= zlo) & (z <= zhi)
-    return ii[keep], kk[keep], x[keep], z[keep]
-
-
-def lattice_id(ii, kk):
-    """Global id of lattice node (i, k): a Cantor-free interleave valid for |i|, |k| < 2^30."""
-    return (np.asarray(kk, dtype=np.int64) + (1 << 30)) * (1 << 31) + (
-        np.asarray(ii, dtype=np.int64) + (1 << 30))
 
 
 def _segment_intersections(a, b, c, d):
@@ -174,43 +160,6 @@ def _clip(lo, hi, window):
     return max(lo, window[0]), min(hi, window[1])
 
 
-def fluid_lattice(regions, solids, dx, window=None):
-    """Lattice nodes inside any fluid region and outside every solid.
-
-    Nodes closer than dx/2 (less a small tolerance) to a solid boundary are dropped so that no
-    particle starts nearer to a wall than the lattice spacing allows.  With ``window =
-    (xlo, xhi)`` only the nodes with xlo <= x < xhi are built (a rank's slab): the ids and
-    positions are those of the whole lattice, restricted.
-
-    Returns ``(ids, x, z)``, sorted by id.
-    """
-    ids, xs, zs = [], [], []
-    segments = union_boundary(solids) if solids else np.zeros((0, 2, 2))
-    for poly in regions:
-        lo = poly.min(axis=0)
-        hi = poly.max(axis=0)
-        xa, xb = _clip(lo[0], hi[0], window)
-        if xa > xb:
-            continue
-        ii, kk, x, z = lattice_in_box(xa, xb, lo[1], hi[1], dx)
-        keep = points_in_polygon(x, z, poly) & _in_window(x, window)
-        if solids:
-            keep &= ~inside_any(x, z, solids)
-        ii, kk, x, z = ii[keep], kk[keep], x[keep], z[keep]
-        if len(segments) and len(x):
-            _, dist, _ = nearest_on_segments(x, z, segments)
-            ok = dist >= 0.5 * dx * (1 - 1e-6)
-            ii, kk, x, z = ii[ok], kk[ok], x[ok], z[ok]
-        ids.append(lattice_id(ii, kk))
-        xs.append(x)
-        zs.append(z)
-    ids = np.concatenate(ids) if ids else np.zeros(0, dtype=np.int64)
-    x = np.concatenate(xs) if xs else np.zeros(0)
-    z = np.concatenate(zs) if zs else np.zeros(0)
-    ids, first = np.unique(ids, return_index=True)
-    return ids, x[first], z[first]
-
-
 def wet_segments(segments, solids, box, dx):
     """The boundary segments that face the part of the flume fluid can reach.
 
@@ -242,98 +191,6 @@ def wet_segments(segments, solids, box, dx):
     return segments[keep]
 
 
-def off_lattice_faces(solids, dx, wet_box, near=None, tol=0.01):
-    """Axis-aligned wet faces that do not lie on a lattice line (a multiple of dx).
-
-    Such a face sits between the last fluid column and the first ghost column at other than
-    half a spacing from each; measured on the vertical breakwater, the fluid column next to it
-    then carries a pressure error of up to several hundred Pa, which wall gauges read.
-    ``near = (xmin, xmax, zmin, zmax)``: only faces that come this close to the box count
-    (the fluid's extent, widened by a few dx).  Returns ``[(axis, coordinate, offset_in_dx)]``.
-    """
-    out = []
-    if not solids:
-        return out
-    for a, b in wet_segments(union_boundary(solids), solids, wet_box, dx):
-        if near is not None and (max(a[0], b[0]) < near[0] or min(a[0], b[0]) > near[1]
-                                 or max(a[1], b[1]) < near[2] or min(a[1], b[1]) > near[3]):
-            continue
-        for axis, k in (("x", 0), ("z", 1)):
-            if abs(a[k] - b[k]) < 1e-12:
-                off = a[k] / dx - round(a[k] / dx)
-                if abs(off) > tol:
-                    out.append((axis, float(a[k]), float(off)))
-    return sorted(set(out))
-
-
-def wall_ghosts(solids, body_of_solid, dx, depth, wet_box=None, window=None, neighbours=()):
-    """Ghost particles filling every solid within ``depth`` of the union's boundary.
-
-    Parameters
-    ----------
-    solids : list of (n x 2) arrays
-        Closed polygons.
-    body_of_solid : list of int
-        Rigid body index of each solid (ghosts of one body move together).
-    depth : float
-        Thickness of the ghost layer behind each face (the kernel support 3h).
-    wet_box : (xmin, xmax, zmin), optional
-        The region fluid can reach (:func:`wet_segments`); default: the solids' extent.
-        Ghosts fill the layer behind the wet faces only and mirror through the nearest one.
-    window : (xlo, xhi), optional
-        Build only the ghosts with xlo <= x < xhi (a rank's slab and its halo).
-    neighbours : list of polygons
-        Other solids (not filled here) whose contact makes a face dry, e.g. the floor under
-        a piston that is filled separately because it moves.
-
-    Returns
-    -------
-    dict of arrays
-        ``id, x, z`` (ghost positions), ``node_x, node_z`` (mirror nodes), ``nx, nz`` (unit
-        normal from the node into the solid), ``ds`` (ghost-to-wall distance), ``body``.
-    """
-    if not solids:
-        empty = np.zeros(0)
-        return {k: empty.copy() for k in ("x", "z", "node_x", "node_z", "nx", "nz", "ds")} | {
-            "id": np.zeros(0, dtype=np.int64), "body": np.zeros(0, dtype=np.int64)}
-    segments = union_boundary(solids)
-    if wet_box is None:
-        allp = np.concatenate(solids)
-        wet_box = (allp[:, 0].min(), allp[:, 0].max(), allp[:, 1].min())
-    ids, xs, zs, bodies = [], [], [], []
-    for poly, body in zip(solids, body_of_solid):
-        lo = poly.min(axis=0)
-        hi = poly.max(axis=0)
-        xa, xb = _clip(lo[0], hi[0], window)
-        if xa > xb:
-            continue
-        ii, kk, x, z = lattice_in_box(xa, xb, lo[1], hi[1], dx)
-        keep = points_in_polygon(x, z, poly) & _in_window(x, window)
-        ids.append(lattice_id(ii[keep], kk[keep]))
-        xs.append(x[keep])
-        zs.append(z[keep])
-        bodies.append(np.full(keep.sum(), body, dtype=np.int64))
-    if not ids:
-        return wall_ghosts([], [], dx, depth)
-    ids = np.concatenate(ids)
-    x = np.concatenate(xs)
-    z = np.concatenate(zs)
-    body = np.concatenate(bodies)
-    ids, first = np.unique(ids, return_index=True)
-    x, z, body = x[first], z[first], body[first]
-    segments = wet_segments(segments, list(solids) + list(neighbours), wet_box, dx)
-    if len(segments) == 0:
-        return wall_ghosts([], [], dx, depth)
-    foot, ds, _ = nearest_on_segments(x, z, segments)
-    keep = ds < depth
-    ids, x, z, body, foot, ds = ids[keep], x[keep], z[keep], body[keep], foot[keep], ds[keep]
-    node = 2.0 * foot - np.stack([x, z], axis=1)
-    n = np.stack([x, z], axis=1) - foot
-    n /= np.maximum(ds, 1e-300)[:, None]
-    return {"id": ids, "x": x, "z": z, "node_x": node[:, 0], "node_z": node[:, 1],
-            "nx": n[:, 0], "nz": n[:, 1], "ds": ds, "body": body}
-
-
 def distance_to_segments(px, pz, segments):
     """Distance from each point to the nearest of ``segments`` (inf if there are none)."""
     if len(segments) == 0:
@@ -341,3 +198,317 @@ def distance_to_segments(px, pz, segments):
     _, dist, _ = nearest_on_segments(np.asarray(px), np.asarray(pz), segments)
     return dist
 
+
+
+# ---------------------------------------------------------------------------- fluid filling
+
+#: Bits of a fluid id: region << REGION_SHIFT | k << ROW_SHIFT | i (i, k the region's lattice).
+REGION_SHIFT = 56
+ROW_SHIFT = 28
+
+
+def region_lattice(poly, dx):
+    """The lattice of one fluid region: origin (its lower-left corner) and spacings.
+
+    The spacings are W/round(W/dx) and H/round(H/dx) of the region's bounding box, so the
+    nodes sit half a spacing inside each side of a rectangle: a region drawn against a wall
+    starts at the distance the wall's first ghost layer mirrors, at any wall coordinate.
+    Returns ``(x0, z0, sx, sz, ni, nk)``.
+    """
+    lo = poly.min(axis=0)
+    hi = poly.max(axis=0)
+    ni = max(int(round((hi[0] - lo[0]) / dx)), 1)
+    nk = max(int(round((hi[1] - lo[1]) / dx)), 1)
+    return lo[0], lo[1], (hi[0] - lo[0]) / ni, (hi[1] - lo[1]) / nk, ni, nk
+
+
+def fluid_particles(regions, solids, dx, window=None):
+    """Fluid particles filling the regions, outside every solid.
+
+    Each region is filled on its own lattice (:func:`region_lattice`); a node is dropped if it
+    lies inside a solid, inside an earlier region (overlaps are filled once), or nearer to a
+    solid boundary than half its spacing (less a small tolerance).  With ``window = (xlo,
+    xhi)`` only the nodes with xlo <= x < xhi are built (a rank's slab): ids and positions are
+    those of the whole fill, restricted.
+
+    Returns ``(ids, x, z, vol)`` sorted by id; ``vol`` is the node's cell area sx sz.
+    """
+    out = {"id": [], "x": [], "z": [], "vol": []}
+    segments = union_boundary(solids) if solids else np.zeros((0, 2, 2))
+    for r, poly in enumerate(regions):
+        x0, z0, sx, sz, ni, nk = region_lattice(poly, dx)
+        i = np.arange(ni)
+        xs = x0 + (i + 0.5) * sx
+        i = i[_in_window(xs, window)]
+        if len(i) == 0:
+            continue
+        ii, kk = np.meshgrid(i, np.arange(nk))
+        ii = ii.ravel()
+        kk = kk.ravel()
+        x = x0 + (ii + 0.5) * sx
+        z = z0 + (kk + 0.5) * sz
+        keep = points_in_polygon(x, z, poly)
+        if solids:
+            keep &= ~inside_any(x, z, solids)
+        for earlier in regions[:r]:
+            keep &= ~points_in_polygon(x, z, earlier)
+        ii, kk, x, z = ii[keep], kk[keep], x[keep], z[keep]
+        if len(segments) and len(x):
+            _, dist, _ = nearest_on_segments(x, z, segments)
+            ok = dist >= 0.5 * min(sx, sz) * (1 - 1e-6)
+            ii, kk, x, z = ii[ok], kk[ok], x[ok], z[ok]
+        out["id"].append((np.int64(r) << REGION_SHIFT) | (kk.astype(np.int64) << ROW_SHIFT)
+                         | ii.astype(np.int64))
+        out["x"].append(x)
+        out["z"].append(z)
+        out["vol"].append(np.full(len(x), sx * sz))
+    if not out["id"]:
+        return np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros(0), np.zeros(0)
+    ids = np.concatenate(out["id"])
+    order = np.argsort(ids, kind="stable")
+    return (ids[order], np.concatenate(out["x"])[order], np.concatenate(out["z"])[order],
+            np.concatenate(out["vol"])[order])
+
+
+# ---------------------------------------------------------------------------- wall faces
+
+def counter_clockwise(poly):
+    """The polygon's vertices in counter-clockwise order (the solid left of every edge)."""
+    poly = np.asarray(poly, dtype=np.float64)
+    area = 0.5 * np.sum(poly[:, 0] * np.roll(poly[:, 1], -1) - np.roll(poly[:, 0], -1) * poly[:, 1])
+    return poly if area > 0 else poly[::-1].copy()
+
+
+def _cross(a, b):
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+
+def merge_collinear(segments, tol):
+    """Join segments that continue each other (end of one = start of the next, parallel)."""
+    segs = [np.array(s, dtype=np.float64) for s in segments]
+    merged = True
+    while merged:
+        merged = False
+        for i in range(len(segs)):
+            ti = segs[i][1] - segs[i][0]
+            for j in range(len(segs)):
+                if i == j:
+                    continue
+                tj = segs[j][1] - segs[j][0]
+                if (np.linalg.norm(segs[i][1] - segs[j][0]) < tol
+                        and abs(_cross(ti, tj)) < 1e-9 * np.linalg.norm(ti) * np.linalg.norm(tj)
+                        and ti @ tj > 0):
+                    segs[i] = np.array([segs[i][0], segs[j][1]])
+                    del segs[j]
+                    merged = True
+                    break
+            if merged:
+                break
+    return np.array(segs, dtype=np.float64).reshape(-1, 2, 2)
+
+
+def wall_faces(solids, wet_box, dx, depth, neighbours=()):
+    """The wet faces of the union of ``solids``, with their vertices and thickness.
+
+    Parameters
+    ----------
+    solids : list of polygons
+        Solids of one rigid body group (any orientation; turned counter-clockwise).
+    wet_box : (xmin, xmax, zmin)
+        The region fluid can reach (:func:`wet_segments`).
+    depth : float
+        Ghost depth behind a face (the kernel support 3h).
+    neighbours : list of polygons
+        Other solids (not part of this group) whose contact makes a face dry.
+
+    Returns
+    -------
+    dict of arrays, one row a face
+        ``a, b`` (m x 2 end points, the solid on the left of a -> b), ``t`` (unit tangent),
+        ``n`` (unit normal into the solid), ``length``, ``next`` / ``prev`` (index of the
+        face continuing at b / a, -1 if none), ``salient_next`` / ``salient_prev`` (the
+        vertex at b / a is salient: the solid's interior angle is below 180 degrees),
+        ``thin`` (somewhere the solid behind the face is thinner than ``depth`` + dx: a
+        point that far in along ``n`` is outside every solid).
+    """
+    solids = [counter_clockwise(p) for p in solids]
+    allp = list(solids) + [counter_clockwise(p) for p in neighbours]
+    if solids:
+        segs = wet_segments(union_boundary(solids), allp, wet_box, dx)
+    else:
+        segs = np.zeros((0, 2, 2))
+    tol = 1e-9 * max(1.0, float(np.abs(segs).max()) if len(segs) else 1.0)
+    segs = merge_collinear(segs, tol)
+    m = len(segs)
+    a = segs[:, 0, :].copy()
+    b = segs[:, 1, :].copy()
+    length = np.linalg.norm(b - a, axis=1)
+    t = (b - a) / np.maximum(length, 1e-300)[:, None]
+    n = np.stack([-t[:, 1], t[:, 0]], axis=1)
+    nxt = np.full(m, -1, dtype=np.int64)
+    prv = np.full(m, -1, dtype=np.int64)
+    for i in range(m):
+        for j in range(m):
+            if i != j and np.linalg.norm(b[i] - a[j]) < tol and nxt[i] < 0 and prv[j] < 0:
+                nxt[i] = j
+                prv[j] = i
+    sal_next = np.zeros(m, dtype=bool)
+    for i in range(m):
+        if nxt[i] >= 0:
+            sal_next[i] = _cross(t[i], t[nxt[i]]) > 1e-9
+    sal_prev = np.zeros(m, dtype=bool)
+    sal_prev[nxt[nxt >= 0]] = sal_next[nxt >= 0]
+    thin = np.zeros(m, dtype=bool)
+    steps = np.arange(0.25 * dx, depth + dx + 1e-12, 0.25 * dx)
+    for i in range(m):
+        ns = max(int(math.ceil(length[i] / (0.5 * dx))), 1)
+        s = (np.arange(ns) + 0.5) / ns
+        pts = a[i][None] + s[:, None] * (b[i] - a[i])[None]
+        probe = (pts[:, None, :] + steps[None, :, None] * n[i][None, None, :]).reshape(-1, 2)
+        thin[i] = bool((~inside_any(probe[:, 0], probe[:, 1], allp)).any())
+    return {"a": a, "b": b, "t": t, "n": n, "length": length, "next": nxt, "prev": prv,
+            "salient_next": sal_next, "salient_prev": sal_prev, "thin": thin}
+
+
+def concat_faces(*face_sets):
+    """Several face tables as one, the neighbour indices shifted to the joined numbering."""
+    out = {}
+    offset = 0
+    parts = []
+    for f in face_sets:
+        g = dict(f)
+        for key in ("next", "prev"):
+            g[key] = np.where(f[key] >= 0, f[key] + offset, -1)
+        parts.append(g)
+        offset += len(f["length"])
+    for key in face_sets[0]:
+        out[key] = np.concatenate([p[key] for p in parts])
+    return out
+
+
+#: Ghost ids: GHOST_ID_BASE + group << 24 + k << 8 + l (k along the face, l the layer).
+GHOST_ID_BASE = np.int64(1) << np.int64(62)
+#: Offset of a ghost's visibility anchor from its face, in units of dx, into the fluid.
+ANCHOR_EPS = 1e-3
+_GHOST_KEYS = ("x", "z", "node_x", "node_z", "nx", "nz", "ds", "vol", "anchor_x", "anchor_z")
+
+
+def _ghost_rows(pos, node, nrm, ds, vol, anchor, group, k, l):
+    return {"x": pos[:, 0], "z": pos[:, 1], "node_x": node[:, 0], "node_z": node[:, 1],
+            "nx": nrm[:, 0], "nz": nrm[:, 1], "ds": ds, "vol": vol,
+            "anchor_x": anchor[:, 0], "anchor_z": anchor[:, 1],
+            "group": np.full(len(ds), group, dtype=np.int64),
+            "id": GHOST_ID_BASE + (np.int64(group) << np.int64(24))
+            + (k.astype(np.int64) << np.int64(8)) + l.astype(np.int64)}
+
+
+def face_ghosts(faces, dx, depth, window=None, face_ids=None):
+    """Ghost particles for every face and every re-entrant vertex of a face table.
+
+    Face ghosts: at feet ``a + (k + 1/2) s t`` (s = L/round(L/dx)) and depths ``(l + 1/2) dx``
+    for l below ceil(depth/dx); node = foot - depth n (the mirror image), volume s dx.  At a
+    salient vertex the two faces' layers overlap: a point behind both, within the other's
+    extent, is kept by the face it is nearer to (ties: the lower index).  Re-entrant vertex
+    between faces i (ending there) and j: the wedge between n_i and n_j is filled, for a right
+    angle with the lattice v + (p + 1/2) dx n_i + (q + 1/2) dx n_j, otherwise with rings of
+    radius (l + 1/2) dx holding round(theta r/dx) points each; each wedge ghost is the point
+    reflection of its node through v (ds = |ghost - v|), up to a radius depth + dx/2.
+
+    Groups: face i is group i, wedge w is group m + w (m faces).  ``face_ids`` (optional)
+    renumbers faces in the returned ``allow`` table (for joined tables).
+
+    Returns
+    -------
+    ghosts : dict of arrays
+        ``id, x, z, node_x, node_z, nx, nz, ds, vol, anchor_x, anchor_z, group``; the anchor
+        is the foot (or the vertex) moved ANCHOR_EPS dx into the fluid: where the visibility
+        rule looks from.
+    allow : int64[groups, 3]
+        The faces a pair with a ghost of the group may cross: the face itself and its
+        neighbours across salient vertices (a wedge: its two faces); -1 pads.
+    """
+    m = len(faces["length"])
+    fid = np.arange(m) if face_ids is None else np.asarray(face_ids)
+    nl = max(int(math.ceil(depth / dx - 1e-9)), 1)
+    eps = ANCHOR_EPS * dx
+    rows = []
+    allow = []
+    a, b, t, n = faces["a"], faces["b"], faces["t"], faces["n"]
+    for i in range(m):
+        ns = max(int(round(faces["length"][i] / dx)), 1)
+        sp = faces["length"][i] / ns
+        kk, ll = np.meshgrid(np.arange(ns), np.arange(nl))
+        kk = kk.ravel()
+        ll = ll.ravel()
+        foot = a[i][None] + ((kk + 0.5) * sp)[:, None] * t[i][None]
+        di = (ll + 0.5) * dx
+        pos = foot + di[:, None] * n[i][None]
+        keep = _in_window(pos[:, 0], window)
+        for j, salient in ((faces["prev"][i], faces["salient_prev"][i]),
+                           (faces["next"][i], faces["salient_next"][i])):
+            if j < 0 or not salient:
+                continue
+            rel = pos - a[j][None]
+            along = rel @ t[j]
+            dj = rel @ n[j]
+            covered = (along >= 0) & (along <= faces["length"][j]) & (dj > 0) & (dj <= depth)
+            nearer = (dj < di - 1e-9 * dx) | ((np.abs(dj - di) <= 1e-9 * dx) & (j < i))
+            keep &= ~(covered & nearer)
+        foot, pos, di, kk, ll = foot[keep], pos[keep], di[keep], kk[keep], ll[keep]
+        rows.append(_ghost_rows(pos, foot - di[:, None] * n[i][None],
+                                np.repeat(n[i][None], len(di), axis=0), di,
+                                np.full(len(di), sp * dx), foot - eps * n[i][None], i, kk, ll))
+        allow.append([fid[i],
+                      fid[faces["prev"][i]] if faces["salient_prev"][i] else -1,
+                      fid[faces["next"][i]] if faces["salient_next"][i] else -1])
+    group = m
+    rmax = depth + 0.5 * dx
+    for i in range(m):
+        j = faces["next"][i]
+        if j < 0 or faces["salient_next"][i] or abs(_cross(t[i], t[j])) <= 1e-9:
+            continue
+        v = b[i]
+        n1, n2 = n[i], n[j]
+        theta = math.acos(float(np.clip(n1 @ n2, -1.0, 1.0)))
+        if abs(theta - 0.5 * math.pi) < 1e-6:
+            pp, qq = np.meshgrid(np.arange(nl + 1), np.arange(nl + 1))
+            pp = pp.ravel()
+            qq = qq.ravel()
+            pos = v[None] + ((pp + 0.5) * dx)[:, None] * n1[None] + ((qq + 0.5) * dx)[:, None] * n2[None]
+            vol = np.full(len(pp), dx * dx)
+            kk, ll = pp, qq
+        else:
+            turn = 1.0 if _cross(n1, n2) > 0 else -1.0
+            perp = turn * np.array([-n1[1], n1[0]])
+            pos, vol, kk, ll = [], [], [], []
+            lev = 0
+            while (lev + 0.5) * dx < rmax:
+                r = (lev + 0.5) * dx
+                na = max(int(round(theta * r / dx)), 1)
+                phi = (np.arange(na) + 0.5) * theta / na
+                pos.append(v[None] + r * (np.cos(phi)[:, None] * n1[None] + np.sin(phi)[:, None] * perp[None]))
+                vol.append(np.full(na, theta * r * dx / na))
+                kk.append(np.arange(na))
+                ll.append(np.full(na, lev))
+                lev += 1
+            pos = np.concatenate(pos)
+            vol = np.concatenate(vol)
+            kk = np.concatenate(kk)
+            ll = np.concatenate(ll)
+        rel = pos - v[None]
+        r = np.linalg.norm(rel, axis=1)
+        keep = (r < rmax) & _in_window(pos[:, 0], window)
+        pos, vol, kk, ll, rel, r = pos[keep], vol[keep], kk[keep], ll[keep], rel[keep], r[keep]
+        bis = -(n1 + n2)
+        bis /= max(np.linalg.norm(bis), 1e-300)
+        rows.append(_ghost_rows(pos, 2.0 * v[None] - pos, rel / r[:, None], r, vol,
+                                np.repeat((v + eps * bis)[None], len(r), axis=0), group, kk, ll))
+        allow.append([fid[i], fid[j], -1])
+        group += 1
+    if not rows:
+        empty = {k: np.zeros(0) for k in _GHOST_KEYS}
+        empty["group"] = np.zeros(0, dtype=np.int64)
+        empty["id"] = np.zeros(0, dtype=np.int64)
+        return empty, np.zeros((0, 3), dtype=np.int64)
+    ghosts = {k: np.concatenate([r_[k] for r_ in rows]) for k in rows[0]}
+    return ghosts, np.array(allow, dtype=np.int64).reshape(-1, 3)

@@ -16,6 +16,7 @@ import time
 import numpy as np
 
 from . import geometry
+from .boundaries import Boundaries, scene_polygons
 from .kernels import diffusion as kdiff
 from .kernels.kernel import SUPPORT
 from .kernels.mls import N_MATRIX, mls_interpolate, mls_moments, mls_solve
@@ -30,21 +31,6 @@ from .waves import PistonSignal, validity_warnings
 
 class SimulationError(RuntimeError):
     """A run that cannot go on (blow-up, particle escape); the message says where."""
-
-
-def _polygon(entry):
-    if entry["type"] == "rectangle":
-        return geometry.rectangle(entry["x"][0], entry["x"][1], entry["z"][0], entry["z"][1])
-    return np.asarray(entry["vertices"], dtype=np.float64)
-
-
-def scene_polygons(scene):
-    """The fluid regions and solids as polygons, and the wet box ``(xmin, xmax, zmin)``: the
-    x-range of everything drawn, open upwards from its lowest point (geometry.wet_segments)."""
-    regions = [_polygon(f) for f in scene["fluid"]]
-    solids = [_polygon(s) for s in scene["solid"]]
-    extent = np.concatenate(regions + solids)
-    return regions, solids, (extent[:, 0].min(), extent[:, 0].max(), extent[:, 1].min())
 
 
 def sound_speed(scene):
@@ -83,16 +69,6 @@ def stability_warnings(scene):
     """Warnings about a scene that will run but may not behave (printed by run and check)."""
     num = scene["numerics"]
     out = []
-    regions, solids, box = scene_polygons(scene)
-    if solids:
-        fl = np.concatenate(regions)
-        m = 4 * num["dx"]
-        near = (fl[:, 0].min() - m, fl[:, 0].max() + m, fl[:, 1].min() - m, fl[:, 1].max() + m)
-        for axis, where, off in geometry.off_lattice_faces(solids, num["dx"], box, near=near):
-            out.append(f"a wall face at {axis} = {where:g} m lies {abs(off):.2f} dx off the "
-                       f"particle lattice (multiples of numerics.dx = {num['dx']:g}): the fluid "
-                       f"next to it, and wall gauges on it, get pressure errors; choose dx "
-                       f"dividing {abs(where):g} (docs/validation/breakwater.md)")
     if num["diffusion"] in ("AN", "HY"):
         lo, hi = kdiff.delta_an_range(num["alpha"])
         if not lo < num["delta"] < hi:
@@ -274,6 +250,9 @@ class Simulation:
                                        ramp=wm["ramp"] or None, g=self.g,
                                        second_order=wm["second_order"])
         self.piston_x = 0.0
+        stroke = abs(self.piston.A1) + abs(self.piston.A2) if self.piston is not None else 0.0
+        self.boundaries = Boundaries(self.solids, self.wet_box, self.dx, self.h,
+                                     piston_index=self.piston_index, stroke=stroke)
         damp = scene["damping"]
         self.damping = (damp["x"], damp["sigma"]) if damp["x"] and damp["sigma"] > 0 else None
         extent = np.concatenate(self.regions + self.solids)
@@ -297,7 +276,7 @@ class Simulation:
             cuts = self._initial_cuts()
             self.slabs = SlabNeighbours(self.comm, cuts, self.halo_width)
             self._check_slab_widths(cuts)
-            self.id, self.x, self.z = geometry.fluid_lattice(
+            self.id, self.x, self.z, self.vol0 = geometry.fluid_particles(
                 self.regions, self.solids, self.dx, window=(self.slabs.lo, self.slabs.hi))
             if self.reducer.sum(len(self.x)) == 0:
                 raise SimulationError("the fluid regions contain no particle at this dx")
@@ -308,6 +287,7 @@ class Simulation:
             self._restore(*restart)
         self._build_local()
         self.gauges = Gauges(scene, self.dx)
+        self.gauge_view = self.boundaries.gauge_anchors(*self.gauges.query_points())
         self.eta_sample = np.zeros(len(self.gauges.wave_x))  # last wave-gauge sample (m)
         self.next_gauge = None  # time of the next gauge sample, kept by run_loop
         self._pack = np.empty((len(self.PARTICLE_FIELDS), 0))
@@ -368,7 +348,7 @@ class Simulation:
         x0, x1 = self.wet_box[0], self.wet_box[1]
         provisional = uniform_cuts(x0, x1, size)
         lo, hi = slab_bounds(provisional, self.reducer.rank)
-        _, x, _ = geometry.fluid_lattice(self.regions, self.solids, self.dx, window=(lo, hi))
+        _, x, _, _ = geometry.fluid_particles(self.regions, self.solids, self.dx, window=(lo, hi))
         return self._balanced_cuts(x, summed=False)
 
     def _balanced_cuts(self, x, summed):
@@ -396,32 +376,19 @@ class Simulation:
                 f"(16 h); use at most about {most} ranks at dx = {self.dx}")
 
     def _build_local(self):
-        """This rank's ghosts (its slab widened by GHOST_H h) and its cell grid.
+        """This rank's ghosts (its slab widened by GHOST_H h), its cell grid and the grid's
+        visibility tables (:class:`psph.boundaries.Boundaries`).
 
-        Fixed solids are filled within the window.  A piston is filled on its own (so its
-        ghosts can slide over the floor's) and kept whole by every rank whose window its
-        stroke can reach; ``ghost_moving`` marks them and ``ghost_ref`` holds their rest
-        positions and nodes.
+        ``ghost_moving`` marks the piston's ghosts and ``ghost_ref`` holds their rest
+        positions, nodes and anchors.
         """
         reach = GHOST_H * self.h
         window = (self.slabs.lo - reach, self.slabs.hi + reach)
-        ip = self.piston_index
-        fixed = [p for i, p in enumerate(self.solids) if i != ip]
-        parts = [geometry.wall_ghosts(fixed, list(range(len(fixed))), self.dx, SUPPORT * self.h,
-                                      wet_box=self.wet_box, window=window)]
-        if ip is not None:
-            poly = self.solids[ip]
-            stroke = abs(self.piston.A1) + abs(self.piston.A2)
-            if poly[:, 0].max() + stroke >= window[0] and poly[:, 0].min() - stroke < window[1]:
-                parts.append(geometry.wall_ghosts([poly], [1], self.dx, SUPPORT * self.h,
-                                                  wet_box=self.wet_box, neighbours=fixed))
-        gh = {k: np.concatenate([p_[k] for p_ in parts]) for k in parts[0]}
-        self.ghost_moving = np.concatenate([np.zeros(len(parts[0]["x"]), bool)]
-                                           + [np.ones(len(p_["x"]), bool) for p_ in parts[1:]])
-        self.ghost_ref = {k: gh[k][self.ghost_moving].copy() for k in ("x", "node_x")}
+        gh, self.ghost_moving, self.ghost_allow = self.boundaries.ghosts(window)
+        self.ghost_ref = {k: gh[k][self.ghost_moving].copy() for k in ("x", "node_x", "anchor_x")}
         self.ghosts = gh
         ng = len(gh["x"])
-        self.ghost_m = np.full(ng, self.rho0 * self.dx ** 2)
+        self.ghost_m = self.rho0 * gh["vol"]
         self.ghost_uw = np.zeros(ng)
         self.ghost_ww = np.zeros(ng)
         self.ghost_awx = np.zeros(ng)
@@ -432,6 +399,8 @@ class Simulation:
         xa = max(self.box[0], self.slabs.lo - self.halo_width - self.cell)
         xb = min(self.box[1], self.slabs.hi + self.halo_width + self.cell)
         self.grid = grid_for(np.array([xa, xb]), np.array(self.box[2:]), self.cell)
+        wall_start, cell_faces = self.boundaries.cell_faces(self.grid, self.cell)
+        self.walls = (wall_start, cell_faces, self.boundaries.face_array, self.ghost_allow)
 
     def _move_bodies(self, t):
         """Place the piston's ghosts and nodes at time t and give them its velocity and
@@ -443,8 +412,8 @@ class Simulation:
         self.piston_x = X
         mv = self.ghost_moving
         if mv.any():
-            self.ghosts["x"][mv] = self.ghost_ref["x"] + X
-            self.ghosts["node_x"][mv] = self.ghost_ref["node_x"] + X
+            for key in ("x", "node_x", "anchor_x"):
+                self.ghosts[key][mv] = self.ghost_ref[key] + X
             self.ghost_uw[mv] = U
             self.ghost_awx[mv] = A
 
@@ -536,7 +505,7 @@ class Simulation:
         r = self.reducer
         self.u = np.zeros(n)
         self.w = np.zeros(n)
-        vol = np.full(n, self.dx ** 2)
+        vol = self.vol0.copy()
         ini = sc["initial"]
         zeta = self.z - bed
         p_dyn = np.zeros(n)
@@ -592,11 +561,16 @@ class Simulation:
         kind = np.concatenate([np.zeros(nf, np.int8), np.ones(ng, np.int8)])
         # gauges sum over owned particles only; the ranks' moments are added afterwards
         kind_own = np.concatenate([np.zeros(nown, np.int8), np.ones(nh + ng, np.int8)])
+        # where the visibility rule looks from: fluid from itself, a ghost from its anchor
+        viewx = np.concatenate([x, halo[0], gh["anchor_x"]])
+        viewz = np.concatenate([z, halo[1], gh["anchor_z"]])
+        group = np.concatenate([np.full(nf, -1, dtype=np.int64), gh["group"]])
         s = {
             "x": allx[order], "z": allz[order], "kind": kind[order],
             "kind_own": kind_own[order],
+            "vx": viewx[order], "vz": viewz[order], "group": group[order],
             "order": order, "cell_start": cell_start, "cell_of": cell_of,
-            "beta_halo": halo[6].copy(),
+            "grid": self.grid, "walls": self.walls, "beta_halo": halo[6].copy(),
         }
         # fluid values in sorted order; ghost slots are filled after the MLS step
         vals = np.zeros((3, nf + ng))
@@ -617,9 +591,10 @@ class Simulation:
             node_vals = np.empty((3, ng))
             status = np.empty(ng, dtype=np.int64)
             # ghost slots still hold rho0 here; MLS reads only the fluid entries
-            mls_interpolate(gh["node_x"], gh["node_z"], s["x"], s["z"], sm / srho, s["kind"],
-                            vals, xmin, zmin, self.cell, ncx, cell_start, self.h, node_vals,
-                            status)
+            mls_interpolate(gh["node_x"], gh["node_z"], gh["node_x"], gh["node_z"], s["x"],
+                            s["z"], sm / srho, s["kind"], s["vx"], s["vz"], s["group"], vals,
+                            xmin, zmin, self.cell, ncx, cell_start, self.walls, self.h,
+                            node_vals, status)
             gp = np.empty(ng)
             grho = np.empty(ng)
             gu = np.empty(ng)
@@ -650,9 +625,10 @@ class Simulation:
         vz = np.empty(nf)
         pim = np.empty(nf)
         npairs = fluid_rates(x, z, u, w, rho, s["fluid_p"], s["cell_of"][:nf], s["x"], s["z"],
-                             s["u"], s["w"], s["p"], s["V"], self.grid[2], s["cell_start"],
-                             self.h, self.c0, self.rho0, self.alpha, self.eps_xsph, self.gx,
-                             self.gz, drho, ax, az, vx, vz, pim)
+                             s["u"], s["w"], s["p"], s["V"], s["vx"], s["vz"], s["group"],
+                             s["grid"][2], s["cell_start"], s["walls"], self.h, self.c0,
+                             self.rho0, self.alpha, self.eps_xsph, self.gx, self.gz, drho, ax,
+                             az, vx, vz, pim)
         self.pair_count += npairs
         if self.damping is not None:
             (x0, x1), sigma = self.damping
@@ -675,8 +651,9 @@ class Simulation:
         if self.mode == kdiff.MORRIS and np.any(sbeta > 0):
             ill = np.zeros(nall, dtype=np.int64)
             scell = s["cell_of"][s["order"]]
-            kdiff.renormalised_gradient(s["x"], s["z"], s["rho"], s["V"], sbeta, scell,
-                                        self.grid[2], s["cell_start"], self.h, sgx, sgz, ill)
+            kdiff.renormalised_gradient(s["x"], s["z"], s["rho"], s["V"], sbeta, s["vx"],
+                                        s["vz"], s["group"], scell, s["grid"][2],
+                                        s["cell_start"], s["walls"], self.h, sgx, sgz, ill)
         fpos = s["inv"][:nf]
         if self.mode == kdiff.MORRIS:
             coef = self.delta * self.h * self.c0
@@ -687,8 +664,8 @@ class Simulation:
             coef = self.scene["numerics"]["delta_fe"] * self.c0
         kdiff.diffusion_rate(x, z, rho, s["fluid_p"], self.beta, s["cell_of"][:nf], s["x"],
                              s["z"], s["rho"], s["p"], s["V"], sbeta, sgx, sgz, sgx[fpos],
-                             sgz[fpos], self.grid[2], s["cell_start"], self.h, self.c0, coef,
-                             self.mode, D)
+                             sgz[fpos], s["vx"], s["vz"], s["group"], s["grid"][2],
+                             s["cell_start"], s["walls"], self.h, self.c0, coef, self.mode, D)
         return D
 
     def time_step(self, u, w, ax, az, pim):
@@ -898,9 +875,13 @@ class Simulation:
         if s is None:
             s = self._sources(self.x, self.z, self.u, self.w, self.rho)
         mom = np.empty((len(qx), N_MATRIX + 3))
-        xmin, zmin, ncx, ncz = self.grid
-        mls_moments(qx, qz, s["x"], s["z"], s["V"], s["kind_own"],
-                    s["vals"][:1], xmin, zmin, self.cell, ncx, s["cell_start"], self.h, mom)
+        # the grid the sources were binned on: a re-cut after the step has replaced self.grid
+        xmin, zmin, ncx, ncz = s["grid"]
+        walls = s["walls"]
+        qvx, qvz = self.gauge_view
+        mls_moments(qx, qz, qvx, qvz, s["x"], s["z"], s["V"], s["kind_own"], s["vx"], s["vz"],
+                    s["group"], s["vals"][:1], xmin, zmin, self.cell, ncx, s["cell_start"],
+                    walls, self.h, mom)
         mom = self.reducer.sum(mom)
         out = np.empty((1, nq))
         status = np.empty(nq, dtype=np.int64)

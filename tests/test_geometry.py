@@ -22,47 +22,103 @@ def test_only_faces_towards_the_fluid_are_wet():
     assert np.any(np.isclose(mid[:, 0], 0.0)) and np.any(np.isclose(mid[:, 1], 0.0))
 
 
-def test_ghosts_of_a_wall_one_support_thick_mirror_into_the_fluid():
-    """A wall exactly 3h thick: every ghost's node lies in the tank, none in the air outside.
+DX = 0.025
+DEPTH = 3 * 4 / 3 * DX
 
-    Before the wet-face rule, a ghost nearer the outer face mirrored through it and took
-    p = 0 from an empty node, right inside the support of the fluid next to the wall.
-    """
-    dx = 0.025
-    depth = 3 * 4 / 3 * dx
-    solids = _tank(depth)
-    gh = geometry.wall_ghosts(solids, [0, 1, 2], dx, depth)
+
+def _ghosts(solids, box=None, dx=DX, depth=DEPTH):
+    if box is None:
+        allp = np.concatenate(solids)
+        box = (allp[:, 0].min(), allp[:, 0].max(), allp[:, 1].min())
+    faces = geometry.wall_faces(solids, box, dx, depth)
+    gh, allow = geometry.face_ghosts(faces, dx, depth)
+    return faces, gh, allow
+
+
+@pytest.mark.parametrize("offset", [0.0, 0.25, 0.5, 0.75])
+def test_ghost_layers_follow_the_wall_at_any_offset(offset):
+    """The right wall at 1 + offset dx: its ghosts sit at (l + 1/2) dx behind it, mirrored
+    through it, whatever the offset; the fluid starts half a spacing in front of it."""
+    right = 1.0 + offset * DX
+    solids = [geometry.rectangle(-0.15, right + 0.15, -0.15, 0.0),
+              geometry.rectangle(-0.15, 0.0, -0.15, 1.5),
+              geometry.rectangle(right, right + 0.15, -0.15, 1.5)]
+    faces, gh, _ = _ghosts(solids)
+    wall = (gh["x"] > right) & (gh["z"] > 0.0) & (gh["z"] < 1.4)
+    depth = gh["x"][wall] - right
+    # exact layer depths (tolerance: round-off of the coordinates, 1e-12 m)
+    layers = np.unique(np.round(depth / DX - 0.5, 9))
+    assert np.allclose(layers, [0, 1, 2, 3], atol=1e-9)
+    assert np.allclose(gh["node_x"][wall], 2 * right - gh["x"][wall], atol=1e-12)
+    assert np.allclose(gh["ds"][wall], depth, atol=1e-12)
+    # the layers tile the 4 dx deep band behind the face once: volumes add up to its area
+    assert gh["vol"][wall].sum() == pytest.approx(4 * DX * 1.4, rel=1e-9)
+    ids, x, z, vol = geometry.fluid_particles([geometry.rectangle(0.0, right, 0.0, 1.0)], solids, DX)
+    gap = right - x.max()
+    assert gap == pytest.approx(0.5 * right / round(right / DX), rel=1e-9)
+    assert x.min() == pytest.approx(0.5 * right / round(right / DX), rel=1e-9)
+    assert np.allclose(vol, vol[0]) and vol.sum() == pytest.approx(right * 1.0, rel=1e-12)
+
+
+def test_ghosts_of_a_wall_one_support_thick_mirror_into_the_fluid():
+    """A tank whose walls are exactly 3h thick: every ghost's node lies in the tank, none in
+    the air outside (the outer faces are dry and carry no ghosts)."""
+    solids = _tank(DEPTH)
+    faces, gh, _ = _ghosts(solids)
     assert len(gh["x"]) > 0
-    low = gh["z"] < 1.0 - depth  # away from the wall tops, which are wet too
+    low = gh["z"] < 1.0 - DEPTH  # away from the wall tops, which are wet too
     assert np.all(gh["node_x"][low] > 0.0) and np.all(gh["node_x"][low] < 1.0)
     assert np.all(gh["node_z"] > 0.0)
-    assert np.all(gh["ds"] < depth)
-    # the outward normal of the wet face points from the node into the solid
+    assert np.all(gh["ds"] < DEPTH + 0.5 * DX)
+    # the normal points from the node into the solid
     inside = geometry.inside_any(gh["node_x"] + 1e-3 * gh["nx"], gh["node_z"] + 1e-3 * gh["nz"],
                                  solids)
     assert not np.any(inside)
-    # every node of the deepest ghost column of the left wall is 2 ds in front of it
     left = (gh["x"] < 0) & (gh["z"] > 0.2) & low
     assert np.allclose(gh["node_x"][left], -gh["x"][left])
 
 
-def test_corner_ghosts_are_point_reflections():
-    dx = 0.025
-    solids = _tank(0.15)
-    gh = geometry.wall_ghosts(solids, [0, 1, 2], dx, 0.1)
+def test_corner_ghosts_are_point_reflections_and_fill_the_corner_square():
+    faces, gh, allow = _ghosts(_tank(0.15))
     corner = (gh["x"] < 0) & (gh["z"] < 0)
-    assert corner.any()
+    assert corner.sum() >= 12  # the quarter disc of radius 4.5 dx on the dx lattice
     assert np.allclose(gh["node_x"][corner], -gh["x"][corner])
     assert np.allclose(gh["node_z"][corner], -gh["z"][corner])
+    # a corner ghost is the lattice continuation of both walls' layers
+    assert np.allclose((gh["x"][corner] / DX) % 1.0, 0.5) and np.allclose((gh["z"][corner] / DX) % 1.0, 0.5)
+    # its group may cross both faces of the corner
+    g = gh["group"][corner][0]
+    assert (allow[g] >= 0).sum() == 2
 
 
-def test_faces_off_the_lattice_are_reported():
-    """The breakwater face at x = 2 m is on the lattice for dx = 2/111, off it for 0.0135."""
-    dx_on, dx_off = 2.0 / 111, 0.0135
-    solids = [geometry.rectangle(-0.6, 2.25, -0.15, 0.0), geometry.rectangle(2.0, 2.25, -0.15, 0.9)]
-    box = (-0.6, 2.25, -0.15)
-    near = (-0.05, 2.05, -0.05, 0.6)
-    assert geometry.off_lattice_faces(solids, dx_on, box, near=near) == []
-    off = geometry.off_lattice_faces(solids, dx_off, box, near=near)
-    assert [(a, round(c, 6)) for a, c, _ in off] == [("x", 2.0)]
-    assert abs(off[0][2]) == pytest.approx(0.148, abs=1e-3)
+def test_salient_corner_keeps_each_point_once():
+    """A block's top corners: the layers of its side and top faces overlap; each point is kept
+    once, by the nearer face."""
+    block = geometry.rectangle(0.0, 0.3, -0.3, 0.0)
+    faces, gh, _ = _ghosts([block], box=(-1.0, 1.0, -1.0))
+    pts = np.round(np.stack([gh["x"], gh["z"]], axis=1) / DX, 6)
+    assert len(np.unique(pts, axis=0)) == len(pts)
+    # every point of the block within 3h of its wet faces is covered
+    near = (gh["z"] > -DEPTH) & (gh["x"] > 0.0) & (gh["x"] < 0.3)
+    assert near.sum() == round(0.3 / DX) * 4
+    assert faces["salient_next"].sum() >= 2
+
+
+def test_thin_plate_has_a_full_set_of_layers_on_each_side():
+    """A plate 2 dx thick standing on a floor: each face has its four layers (two of them
+    beyond the far face), both faces are thin, and each face's groups may not cross the
+    opposite face."""
+    plate = geometry.rectangle(0.5, 0.5 + 2 * DX, 0.0, 0.6)
+    floor = geometry.rectangle(-0.2, 1.2, -0.15, 0.0)
+    faces, gh, allow = _ghosts([floor, plate], box=(-0.2, 1.2, -0.15))
+    vertical = np.abs(faces["t"][:, 0]) < 1e-12
+    left = np.flatnonzero(vertical & np.isclose(faces["a"][:, 0], 0.5))[0]
+    right = np.flatnonzero(vertical & np.isclose(faces["a"][:, 0], 0.5 + 2 * DX))[0]
+    assert faces["thin"][left] and faces["thin"][right]
+    mid = (gh["z"] > 0.2) & (gh["z"] < 0.4)
+    for f, sign in ((left, 1.0), (right, -1.0)):
+        mine = mid & (gh["group"] == f)
+        depths = np.unique(np.round(sign * (gh["x"][mine] - faces["a"][f, 0]) / DX, 9))
+        assert np.allclose(depths, [0.5, 1.5, 2.5, 3.5])
+        assert not np.isin(right if f == left else left, allow[f])
+    assert not faces["thin"][np.flatnonzero(np.isclose(faces["a"][:, 1], 0.0) & ~vertical)].any()

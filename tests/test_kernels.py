@@ -16,6 +16,7 @@ from psph.kernels import diffusion as kdiff
 from psph.kernels.kernel import H_OVER_DX, SUPPORT, W, W_array, dW, kernel_constant
 from psph.kernels.mls import MLS_EMPTY, MLS_LINEAR, MLS_SHEPARD, mls_interpolate
 from psph.kernels.neighbours import bin_particles, cell_size, grid_for, neighbour_lists
+from psph.kernels.visibility import no_walls
 from psph.scene import SceneError, resolve
 from psph.simulation import Simulation
 
@@ -48,6 +49,9 @@ class _Binned:
         self.sz = self.z[self.order]
         self.inv = np.empty_like(self.order)
         self.inv[self.order] = np.arange(len(self.order))
+        # no thin solids: every source is seen from itself, fluid group -1
+        self.walls = no_walls(self.ncx * self.ncz)
+        self.group = np.full(len(self.sx), -1, dtype=np.int64)
 
     def sort(self, a):
         return np.ascontiguousarray(np.asarray(a)[..., self.order])
@@ -60,9 +64,9 @@ def _mls(b, V, kind, fields, qx, qz):
     fields = np.atleast_2d(np.asarray(fields, dtype=np.float64))
     out = np.empty((fields.shape[0], len(qx)))
     status = np.empty(len(qx), dtype=np.int64)
-    mls_interpolate(qx, qz, b.sx, b.sz, b.sort(np.asarray(V, dtype=np.float64)),
-                    b.sort(np.asarray(kind, dtype=np.int8)), b.sort(fields), b.xmin, b.zmin,
-                    b.cell, b.ncx, b.cell_start, b.h, out, status)
+    mls_interpolate(qx, qz, qx, qz, b.sx, b.sz, b.sort(np.asarray(V, dtype=np.float64)),
+                    b.sort(np.asarray(kind, dtype=np.int8)), b.sx, b.sz, b.group, b.sort(fields),
+                    b.xmin, b.zmin, b.cell, b.ncx, b.cell_start, b.walls, b.h, out, status)
     return out, status
 
 
@@ -368,8 +372,8 @@ def _gradient(b, srho, sV, sbeta):
     gx = np.empty(ns)
     gz = np.empty(ns)
     ill = np.empty(ns, dtype=np.int64)
-    kdiff.renormalised_gradient(b.sx, b.sz, srho, sV, sbeta, b.cell_of[b.order], b.ncx,
-                                b.cell_start, b.h, gx, gz, ill)
+    kdiff.renormalised_gradient(b.sx, b.sz, srho, sV, sbeta, b.sx, b.sz, b.group,
+                                b.cell_of[b.order], b.ncx, b.cell_start, b.walls, b.h, gx, gz, ill)
     return gx, gz, ill
 
 
@@ -410,7 +414,7 @@ def _diffusion(b, rho, p, beta, gxs, gzs, coef, mode):
     kdiff.diffusion_rate(b.x, b.z, rho, p, beta, b.cell_of, b.sx, b.sz, b.sort(rho), b.sort(p),
                          b.sort(DX * DX * RHO0 / rho), b.sort(beta), gxs, gzs,
                          np.ascontiguousarray(gxs[b.inv]), np.ascontiguousarray(gzs[b.inv]),
-                         b.ncx, b.cell_start, b.h, C0, coef, mode, D)
+                         b.sx, b.sz, b.group, b.ncx, b.cell_start, b.walls, b.h, C0, coef, mode, D)
     return D
 
 

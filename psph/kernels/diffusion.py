@@ -22,8 +22,9 @@ import math
 
 from numba import njit, prange
 
-from .kernel import SUPPORT, kernel_constant
+from .kernel import SUPPORT, gaussian, kernel_constant
 from .neighbours import row_range
+from .visibility import hidden
 
 NONE = 0
 MORRIS = 1
@@ -48,8 +49,8 @@ def delta_an_range(alpha):
 
 
 @njit(parallel=True, cache=True, fastmath=True)
-def renormalised_gradient(sx, sz, srho, sV, sbeta, scell, ncx, cell_start, h, gx_out, gz_out,
-                          ill):
+def renormalised_gradient(sx, sz, srho, sV, sbeta, svx, svz, sgrp, scell, ncx, cell_start,
+                          walls, h, gx_out, gz_out, ill):
     """Renormalised density gradient <grad rho>^L at every sorted source with beta > 0 (eq. 16).
 
     G_i = L_i sum_j (rho_j - rho_i) grad_i W_ij V_j,   L_i = [sum_j r_ji (x) grad_i W_ij V_j]^-1.
@@ -57,13 +58,16 @@ def renormalised_gradient(sx, sz, srho, sV, sbeta, scell, ncx, cell_start, h, gx
     Where det(B_i) < :data:`L_DET_MIN` (too few neighbours to define a gradient, e.g. a
     detached droplet) G_i is set to zero and ``ill[k] = 1``: the pair then falls back to the
     plain Laplacian (the MO form), which is diffusive and needs no gradient.  Sources with
-    beta = 0 get G = 0 without any work, so MO scenes never pay for it.
+    beta = 0 get G = 0 without any work, so MO scenes never pay for it.  Pairs hidden by a
+    thin solid (``svx, svz, sgrp, walls``: :mod:`psph.kernels.visibility`) are skipped.
     """
     ns = sx.shape[0]
     ncz = (cell_start.shape[0] - 1) // ncx
     h2 = h * h
+    inv_h2 = 1.0 / h2
     r2max = (SUPPORT * h) ** 2
     C = kernel_constant(h)
+    wall_start, cell_faces, faces, allow = walls
     for k in prange(ns):
         gx_out[k] = 0.0
         gz_out[k] = 0.0
@@ -76,6 +80,8 @@ def renormalised_gradient(sx, sz, srho, sV, sbeta, scell, ncx, cell_start, h, gx
         c = scell[k]
         cz = c // ncx
         cx = c - cz * ncx
+        wlo = wall_start[c]
+        whi = wall_start[c + 1]
         b11 = 0.0
         b12 = 0.0
         b21 = 0.0
@@ -90,7 +96,10 @@ def renormalised_gradient(sx, sz, srho, sV, sbeta, scell, ncx, cell_start, h, gx
                 r2 = rx * rx + rz * rz
                 if r2 >= r2max or r2 == 0.0:
                     continue
-                FV = -2.0 * C * math.exp(-r2 / h2) / h2 * sV[j]
+                if whi > wlo and hidden(svx[k], svz[k], sgrp[k], svx[j], svz[j], sgrp[j], wlo,
+                                        whi, cell_faces, faces, allow):
+                    continue
+                FV = -2.0 * gaussian(r2, inv_h2, C) * inv_h2 * sV[j]
                 # r_ji (x) grad_i W: r_ji = -r_ij, grad_i W = F r_ij
                 b11 -= rx * rx * FV
                 b12 -= rx * rz * FV
@@ -110,7 +119,7 @@ def renormalised_gradient(sx, sz, srho, sV, sbeta, scell, ncx, cell_start, h, gx
 
 @njit(parallel=True, cache=True, fastmath=True)
 def diffusion_rate(x, z, rho, p, beta, cell_of, sx, sz, srho, sp, sV, sbeta, sgx, sgz,
-                   gxi, gzi, ncx, cell_start, h, c0, coef, mode, D):
+                   gxi, gzi, svx, svz, sgrp, ncx, cell_start, walls, h, c0, coef, mode, D):
     """Frozen diffusive term D_i for every fluid particle (writes ``D``).
 
     Parameters
@@ -121,12 +130,16 @@ def diffusion_rate(x, z, rho, p, beta, cell_of, sx, sz, srho, sp, sV, sbeta, sgx
         ``delta h c0`` for MORRIS, ``2 delta_GR dt`` for GR, ``delta_FE c0`` for FE.
     mode : int
         One of NONE, MORRIS, GR, FE.
+    svx, svz, sgrp, walls
+        Visibility across thin solids (:mod:`psph.kernels.visibility`).
     """
     nf = x.shape[0]
     ncz = (cell_start.shape[0] - 1) // ncx
     h2 = h * h
+    inv_h2 = 1.0 / h2
     r2max = (SUPPORT * h) ** 2
     C = kernel_constant(h)
+    wall_start, cell_faces, faces, allow = walls
     for i in prange(nf):
         if mode == NONE:
             D[i] = 0.0
@@ -140,6 +153,8 @@ def diffusion_rate(x, z, rho, p, beta, cell_of, sx, sz, srho, sp, sV, sbeta, sgx
         ci = cell_of[i]
         cz = ci // ncx
         cx = ci - cz * ncx
+        wlo = wall_start[ci]
+        whi = wall_start[ci + 1]
         s = 0.0
         for dzc in range(-1, 2):
             lo, hi = row_range(cx, cz + dzc, ncx, ncz, cell_start)
@@ -149,7 +164,10 @@ def diffusion_rate(x, z, rho, p, beta, cell_of, sx, sz, srho, sp, sV, sbeta, sgx
                 r2 = rx * rx + rz * rz
                 if r2 >= r2max or r2 == 0.0:
                     continue
-                FV = -2.0 * C * math.exp(-r2 / h2) / h2 * sV[j]
+                if whi > wlo and hidden(xi, zi, -1, svx[j], svz[j], sgrp[j], wlo, whi,
+                                        cell_faces, faces, allow):
+                    continue
+                FV = -2.0 * gaussian(r2, inv_h2, C) * inv_h2 * sV[j]
                 if mode == MORRIS:
                     # psi . grad W = -2 (rho_j - rho_i) F - (bG_i + bG_j) . r_ij F
                     bsx = bgx + sbeta[j] * sgx[j]

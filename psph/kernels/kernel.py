@@ -46,3 +46,12 @@ def W_array(r, h):
     r = np.asarray(r, dtype=np.float64)
     C = 1.0 / (math.pi * h * h * (1.0 - math.exp(-SUPPORT * SUPPORT)))
     return np.where(r < SUPPORT * h, C * np.exp(-(r / h) ** 2), 0.0)
+
+
+@njit(cache=True, fastmath=True, inline="always")
+def gaussian(r2, inv_h2, C):
+    """W from the squared distance: C exp(-r^2/h^2) (the caller has checked r < 3h).
+
+    The one place the pair loops evaluate the kernel; F = W'/r = -2 W/h^2 follows from it.
+    """
+    return C * math.exp(-r2 * inv_h2)

@@ -25,8 +25,9 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .kernel import SUPPORT, kernel_constant
+from .kernel import SUPPORT, gaussian, kernel_constant
 from .neighbours import cell_coords, row_range
+from .visibility import hidden
 
 MLS_LINEAR = 0
 MLS_SHEPARD = 1
@@ -64,26 +65,34 @@ N_MATRIX = 6
 # no fastmath: numba would compile the inlined cell_coords with the caller's flags and could
 # place a query on a cell boundary one cell away from where bin_particles put a particle
 @njit(parallel=True, cache=True)
-def mls_moments(qx, qz, sx, sz, sV, skind, fields, xmin, zmin, cell, ncx, cell_start, h, mom):
+def mls_moments(qx, qz, qvx, qvz, sx, sz, sV, skind, svx, svz, sgrp, fields, xmin, zmin, cell,
+                ncx, cell_start, walls, h, mom):
     """MLS moment sums at the query points over the sources with ``skind == 0``.
 
     With P_j = [1, px, pz] = [1, (x_j - x0)/h, (z_j - z0)/h] and wv = W_j V_j, row q of
     ``mom`` (float64[nq, 6 + 3 nfield]) receives the upper triangle of M = sum wv P P^T
     (m00, m01, m02, m11, m12, m22) and, for each field f, sum wv P f_j.  Moments add across
-    disjoint source sets, which is what makes the parallel gauge exact.
+    disjoint source sets, which is what makes the parallel gauge exact.  A query is seen from
+    ``(qvx, qvz)`` (a gauge on a face: a hair into the fluid), and sources hidden from it by a
+    thin solid are left out (:mod:`psph.kernels.visibility`).
     """
     nq = qx.shape[0]
     nfield = fields.shape[0]
     ncz = (cell_start.shape[0] - 1) // ncx
     h2 = h * h
+    inv_h2 = 1.0 / h2
     r2max = (SUPPORT * h) ** 2
     C = kernel_constant(h)
+    wall_start, cell_faces, faces, allow = walls
     for q in prange(nq):
         x0 = qx[q]
         z0 = qz[q]
         for c in range(mom.shape[1]):
             mom[q, c] = 0.0
         cx, cz = cell_coords(x0, z0, xmin, zmin, cell, ncx, ncz)
+        cq = cz * ncx + cx
+        wlo = wall_start[cq]
+        whi = wall_start[cq + 1]
         for dzc in range(-1, 2):
             lo, hi = row_range(cx, cz + dzc, ncx, ncz, cell_start)
             for j in range(lo, hi):
@@ -94,7 +103,10 @@ def mls_moments(qx, qz, sx, sz, sV, skind, fields, xmin, zmin, cell, ncx, cell_s
                 r2 = rx * rx + rz * rz
                 if r2 >= r2max:
                     continue
-                wv = C * math.exp(-r2 / h2) * sV[j]
+                if whi > wlo and hidden(qvx[q], qvz[q], -1, svx[j], svz[j], sgrp[j], wlo, whi,
+                                        cell_faces, faces, allow):
+                    continue
+                wv = gaussian(r2, inv_h2, C) * sV[j]
                 px = rx / h
                 pz = rz / h
                 mom[q, 0] += wv
@@ -154,8 +166,8 @@ def mls_solve(mom, out, status):
         status[q] = st
 
 
-def mls_interpolate(qx, qz, sx, sz, sV, skind, fields, xmin, zmin, cell, ncx, cell_start, h,
-                    out, status):
+def mls_interpolate(qx, qz, qvx, qvz, sx, sz, sV, skind, svx, svz, sgrp, fields, xmin, zmin,
+                    cell, ncx, cell_start, walls, h, out, status):
     """Interpolate ``fields`` (float64[nfield, ns], sorted-source order) at the query points.
 
     Only sources with ``skind == 0`` (fluid, including halo fluid) contribute; moments and
@@ -171,5 +183,6 @@ def mls_interpolate(qx, qz, sx, sz, sV, skind, fields, xmin, zmin, cell, ncx, ce
         MLS_LINEAR, MLS_SHEPARD or MLS_EMPTY per point (output).
     """
     mom = np.empty((len(qx), N_MATRIX + 3 * fields.shape[0]))
-    mls_moments(qx, qz, sx, sz, sV, skind, fields, xmin, zmin, cell, ncx, cell_start, h, mom)
+    mls_moments(qx, qz, qvx, qvz, sx, sz, sV, skind, svx, svz, sgrp, fields, xmin, zmin, cell,
+                ncx, cell_start, walls, h, mom)
     mls_solve(mom, out, status)

@@ -11,17 +11,16 @@ For every fluid particle i (a gather over the sorted sources j = fluid and wall 
 with grad_i W_ij = F(r) r_ij and F = W'/r = -2 W / h^2 (see :mod:`psph.kernels.kernel`).
 ``pimax_i = max_j |pi_ij|`` feeds the time-step rule lambda = max_i (|u_i| + h pimax_i).
 """
-import math
-
 from numba import njit, prange
 
-from .kernel import SUPPORT, kernel_constant
+from .kernel import SUPPORT, gaussian, kernel_constant
 from .neighbours import row_range
+from .visibility import hidden
 
 
 @njit(parallel=True, cache=True, fastmath=True)
-def fluid_rates(x, z, u, w, rho, p, cell_of, sx, sz, su, sw, sp, sV, ncx, cell_start,
-                h, c0, rho0, alpha, eps_xsph, gx, gz,
+def fluid_rates(x, z, u, w, rho, p, cell_of, sx, sz, su, sw, sp, sV, svx, svz, sgrp, ncx,
+                cell_start, walls, h, c0, rho0, alpha, eps_xsph, gx, gz,
                 drho, ax, az, vx, vz, pimax):
     """Evaluate the non-diffusive rates for all fluid particles (writes the output arrays).
 
@@ -33,8 +32,13 @@ def fluid_rates(x, z, u, w, rho, p, cell_of, sx, sz, su, sw, sp, sV, ncx, cell_s
         Cell of each fluid particle (row-major, x fastest).
     sx, sz, su, sw, sp, sV : float64[ns]
         Sources (fluid, halo and ghosts) sorted by cell; ``sV = m / rho``.
+    svx, svz, sgrp : float64[ns], float64[ns], int64[ns]
+        View points and groups of the sources (:mod:`psph.kernels.visibility`).
     ncx, cell_start : int, int64[ncells + 1]
         Grid width and CSR offsets of the sorted sources.
+    walls : tuple
+        ``(wall_start, cell_faces, faces, allow)``: the thin faces near each cell
+        (:mod:`psph.kernels.visibility`).
     drho, ax, az, vx, vz, pimax : float64[nf]
         Outputs.
 
@@ -48,7 +52,9 @@ def fluid_rates(x, z, u, w, rho, p, cell_of, sx, sz, su, sw, sp, sV, ncx, cell_s
     h2 = h * h
     r2max = (SUPPORT * h) ** 2
     C = kernel_constant(h)
+    inv_h2 = 1.0 / h2
     visc = alpha * h * c0 * rho0
+    wall_start, cell_faces, faces, allow = walls
     npairs = 0
     for i in prange(nf):
         xi = x[i]
@@ -59,6 +65,8 @@ def fluid_rates(x, z, u, w, rho, p, cell_of, sx, sz, su, sw, sp, sV, ncx, cell_s
         ci = cell_of[i]
         cz = ci // ncx
         cx = ci - cz * ncx
+        wlo = wall_start[ci]
+        whi = wall_start[ci + 1]
         s_cont = 0.0
         s_ax = 0.0
         s_az = 0.0
@@ -74,8 +82,11 @@ def fluid_rates(x, z, u, w, rho, p, cell_of, sx, sz, su, sw, sp, sV, ncx, cell_s
                 r2 = rx * rx + rz * rz
                 if r2 >= r2max or r2 == 0.0:
                     continue
+                if whi > wlo and hidden(xi, zi, -1, svx[j], svz[j], sgrp[j], wlo, whi,
+                                        cell_faces, faces, allow):
+                    continue
                 cnt += 1
-                Wij = C * math.exp(-r2 / h2)
+                Wij = gaussian(r2, inv_h2, C)
                 F = -2.0 * Wij / h2
                 Vj = sV[j]
                 du = su[j] - ui
