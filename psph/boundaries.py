@@ -83,7 +83,7 @@ class Boundaries:
         parts = []
         allows = []
         fixed_gh, fixed_allow = geometry.face_ghosts(self._tables[0], self.dx, self.depth,
-                                                     window=window)
+                                                     window=window, solids=self.fixed)
         parts.append(fixed_gh)
         allows.append(fixed_allow)
         moving = [np.zeros(len(fixed_gh["x"]), dtype=bool)]

@@ -231,9 +231,13 @@ def fluid_particles(regions, solids, dx, window=None):
     xhi)`` only the nodes with xlo <= x < xhi are built (a rank's slab): ids and positions are
     those of the whole fill, restricted.
 
-    Returns ``(ids, x, z, vol)`` sorted by id; ``vol`` is the node's cell area sx sz.
+    Returns a dict of arrays sorted by id: ``id, x, z``, ``vol`` (the node's cell area
+    sx sz), ``surface`` and ``bottom`` (the top and foot of its column of the region: highest
+    node + sz/2 and lowest node - sz/2; a hydrostatic start measures depth from the one and
+    compresses the column towards the other).
     """
-    out = {"id": [], "x": [], "z": [], "vol": []}
+    keys = ("id", "x", "z", "vol", "surface", "bottom")
+    out = {k: [] for k in keys}
     segments = union_boundary(solids) if solids else np.zeros((0, 2, 2))
     for r, poly in enumerate(regions):
         x0, z0, sx, sz, ni, nk = region_lattice(poly, dx)
@@ -262,12 +266,17 @@ def fluid_particles(regions, solids, dx, window=None):
         out["x"].append(x)
         out["z"].append(z)
         out["vol"].append(np.full(len(x), sx * sz))
+        top = np.full(ni, -np.inf)
+        np.maximum.at(top, ii, z)
+        foot = np.full(ni, np.inf)
+        np.minimum.at(foot, ii, z)
+        out["surface"].append(top[ii] + 0.5 * sz)
+        out["bottom"].append(foot[ii] - 0.5 * sz)
     if not out["id"]:
-        return np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros(0), np.zeros(0)
+        return {"id": np.zeros(0, dtype=np.int64)} | {k: np.zeros(0) for k in keys[1:]}
     ids = np.concatenate(out["id"])
     order = np.argsort(ids, kind="stable")
-    return (ids[order], np.concatenate(out["x"])[order], np.concatenate(out["z"])[order],
-            np.concatenate(out["vol"])[order])
+    return {k: np.concatenate(out[k])[order] for k in keys}
 
 
 # ---------------------------------------------------------------------------- wall faces
@@ -402,7 +411,7 @@ def _ghost_rows(pos, node, nrm, ds, vol, anchor, group, k, l):
             + (k.astype(np.int64) << np.int64(8)) + l.astype(np.int64)}
 
 
-def face_ghosts(faces, dx, depth, window=None, face_ids=None):
+def face_ghosts(faces, dx, depth, window=None, face_ids=None, solids=None):
     """Ghost particles for every face and every re-entrant vertex of a face table.
 
     Face ghosts: at feet ``a + (k + 1/2) s t`` (s = L/round(L/dx)) and depths ``(l + 1/2) dx``
@@ -414,8 +423,12 @@ def face_ghosts(faces, dx, depth, window=None, face_ids=None):
     radius (l + 1/2) dx holding round(theta r/dx) points each; each wedge ghost is the point
     reflection of its node through v (ds = |ghost - v|), up to a radius depth + dx/2.
 
-    Groups: face i is group i, wedge w is group m + w (m faces).  ``face_ids`` (optional)
-    renumbers faces in the returned ``allow`` table (for joined tables).
+    Groups: face i is group i, wedge w is group 2m + w (m faces).  A face ghost that lies
+    outside every one of ``solids`` (the layers of a thin plate reaching past its far face)
+    is in the face's *overhang* group m + i, which may cross no face but its own: only the
+    fluid in front of the face sees it, not fluid coming round a corner of the plate, which
+    has the far side's fluid there.  ``face_ids`` (optional) renumbers faces in the returned
+    ``allow`` table (for joined tables).
 
     Returns
     -------
@@ -455,13 +468,18 @@ def face_ghosts(faces, dx, depth, window=None, face_ids=None):
             nearer = (dj < di - 1e-9 * dx) | ((np.abs(dj - di) <= 1e-9 * dx) & (j < i))
             keep &= ~(covered & nearer)
         foot, pos, di, kk, ll = foot[keep], pos[keep], di[keep], kk[keep], ll[keep]
-        rows.append(_ghost_rows(pos, foot - di[:, None] * n[i][None],
-                                np.repeat(n[i][None], len(di), axis=0), di,
-                                np.full(len(di), sp * dx), foot - eps * n[i][None], i, kk, ll))
+        over = (~inside_any(pos[:, 0], pos[:, 1], solids) if solids
+                else np.zeros(len(di), dtype=bool))
+        for grp, sel in ((i, ~over), (m + i, over)):
+            rows.append(_ghost_rows(pos[sel], (foot - di[:, None] * n[i][None])[sel],
+                                    np.repeat(n[i][None], sel.sum(), axis=0), di[sel],
+                                    np.full(sel.sum(), sp * dx), (foot - eps * n[i][None])[sel],
+                                    grp, kk[sel], ll[sel]))
         allow.append([fid[i],
                       fid[faces["prev"][i]] if faces["salient_prev"][i] else -1,
                       fid[faces["next"][i]] if faces["salient_next"][i] else -1])
-    group = m
+    allow += [[fid[i], -1, -1] for i in range(m)]
+    group = 2 * m
     rmax = depth + 0.5 * dx
     for i in range(m):
         j = faces["next"][i]

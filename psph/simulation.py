@@ -276,11 +276,12 @@ class Simulation:
             cuts = self._initial_cuts()
             self.slabs = SlabNeighbours(self.comm, cuts, self.halo_width)
             self._check_slab_widths(cuts)
-            self.id, self.x, self.z, self.vol0 = geometry.fluid_particles(
-                self.regions, self.solids, self.dx, window=(self.slabs.lo, self.slabs.hi))
+            fill = geometry.fluid_particles(self.regions, self.solids, self.dx,
+                                            window=(self.slabs.lo, self.slabs.hi))
+            self.id, self.x, self.z = fill["id"], fill["x"], fill["z"]
             if self.reducer.sum(len(self.x)) == 0:
                 raise SimulationError("the fluid regions contain no particle at this dx")
-            self._initial_state()
+            self._initial_state(fill)
             self.beta = beta_field(scene, self.x, self.z, self.structure_segments, self.h)
             self.mass0 = self.reducer.sum(float(self.m.sum()))
         else:
@@ -348,7 +349,7 @@ class Simulation:
         x0, x1 = self.wet_box[0], self.wet_box[1]
         provisional = uniform_cuts(x0, x1, size)
         lo, hi = slab_bounds(provisional, self.reducer.rank)
-        _, x, _, _ = geometry.fluid_particles(self.regions, self.solids, self.dx, window=(lo, hi))
+        x = geometry.fluid_particles(self.regions, self.solids, self.dx, window=(lo, hi))["x"]
         return self._balanced_cuts(x, summed=False)
 
     def _balanced_cuts(self, x, summed):
@@ -480,17 +481,20 @@ class Simulation:
         return True
 
     # ------------------------------------------------------------------ set-up
-    def _initial_state(self):
+    def _initial_state(self, fill):
         """Fluid at rest (hydrostatic), a linear standing wave, or a rigid rotation, in weakly
         compressible balance.
 
-        The lattice is the *reference* (incompressible) configuration; a particle at reference
-        height zeta above the bed carries m = rho0 V0 and the hydrostatic pressure
-        p = rho0 g (d - zeta).  With rho = rho0 + p/c0^2 its volume shrinks to m/rho, so the
-        column is compressed to match:
+        The fill (:func:`psph.geometry.fluid_particles`) is the *reference* (incompressible)
+        configuration.  Each column of a fluid region is still water from its foot to its
+        top: with d its height and zeta a particle's reference height above its foot, the
+        particle carries m = rho0 V0 and the hydrostatic pressure p = rho0 g (d - zeta).  With
+        rho = rho0 + p/c0^2 its volume shrinks to m/rho, so the column is compressed to match:
         dz/dzeta = rho0/rho  =>  z = (c0^2/g) ln[(1 + g d/c0^2) / (1 + g (d - zeta)/c0^2)].
         Then V_j = m_j/rho_j equals the local spacing, the SPH pressure gradient balances
-        gravity in the interior, and the bottom pressure is exactly rho0 g d.
+        gravity in the interior, and the pressure at the foot is exactly rho0 g d.  Columns
+        of a flat tank have d = water.depth; those of a water column, a slope or the two
+        sides of a plate their own.
         For the standing wave (ORACLES.md section 3) the columns are first stretched to
         d + eta, eta = a cos k(x - x0), and the linear dynamic pressure
         rho0 g a cosh(k zeta)/cosh(kd) cos k(x - x0) is added (it replaces the head rho0 g eta
@@ -505,10 +509,14 @@ class Simulation:
         r = self.reducer
         self.u = np.zeros(n)
         self.w = np.zeros(n)
-        vol = self.vol0.copy()
+        vol = fill["vol"].copy()
         ini = sc["initial"]
         zeta = self.z - bed
         p_dyn = np.zeros(n)
+        if ini["type"] != "standing_wave":
+            bed = fill["bottom"]
+            d = fill["surface"] - fill["bottom"]
+            zeta = self.z - bed
         if ini["type"] == "standing_wave":
             x0, x1 = ini["tank"] or [r.min(float(self.x.min()) if n else math.inf)
                                      - 0.5 * self.dx,

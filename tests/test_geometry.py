@@ -31,7 +31,7 @@ def _ghosts(solids, box=None, dx=DX, depth=DEPTH):
         allp = np.concatenate(solids)
         box = (allp[:, 0].min(), allp[:, 0].max(), allp[:, 1].min())
     faces = geometry.wall_faces(solids, box, dx, depth)
-    gh, allow = geometry.face_ghosts(faces, dx, depth)
+    gh, allow = geometry.face_ghosts(faces, dx, depth, solids=solids)
     return faces, gh, allow
 
 
@@ -53,11 +53,13 @@ def test_ghost_layers_follow_the_wall_at_any_offset(offset):
     assert np.allclose(gh["ds"][wall], depth, atol=1e-12)
     # the layers tile the 4 dx deep band behind the face once: volumes add up to its area
     assert gh["vol"][wall].sum() == pytest.approx(4 * DX * 1.4, rel=1e-9)
-    ids, x, z, vol = geometry.fluid_particles([geometry.rectangle(0.0, right, 0.0, 1.0)], solids, DX)
+    fill = geometry.fluid_particles([geometry.rectangle(0.0, right, 0.0, 1.0)], solids, DX)
+    x, vol, surface = fill["x"], fill["vol"], fill["surface"]
     gap = right - x.max()
     assert gap == pytest.approx(0.5 * right / round(right / DX), rel=1e-9)
     assert x.min() == pytest.approx(0.5 * right / round(right / DX), rel=1e-9)
     assert np.allclose(vol, vol[0]) and vol.sum() == pytest.approx(right * 1.0, rel=1e-12)
+    assert np.allclose(surface, 1.0)
 
 
 def test_ghosts_of_a_wall_one_support_thick_mirror_into_the_fluid():
@@ -117,8 +119,13 @@ def test_thin_plate_has_a_full_set_of_layers_on_each_side():
     assert faces["thin"][left] and faces["thin"][right]
     mid = (gh["z"] > 0.2) & (gh["z"] < 0.4)
     for f, sign in ((left, 1.0), (right, -1.0)):
-        mine = mid & (gh["group"] == f)
+        m = len(faces["length"])
+        mine = mid & ((gh["group"] == f) | (gh["group"] == m + f))
         depths = np.unique(np.round(sign * (gh["x"][mine] - faces["a"][f, 0]) / DX, 9))
         assert np.allclose(depths, [0.5, 1.5, 2.5, 3.5])
         assert not np.isin(right if f == left else left, allow[f])
+        # the layers past the far face form the overhang group, which crosses only its face
+        over = mid & (gh["group"] == m + f)
+        assert np.allclose(np.unique(np.round(sign * (gh["x"][over] - faces["a"][f, 0]) / DX, 9)), [2.5, 3.5])
+        assert list(allow[m + f]) == [f, -1, -1]
     assert not faces["thin"][np.flatnonzero(np.isclose(faces["a"][:, 1], 0.0) & ~vertical)].any()

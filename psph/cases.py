@@ -1,0 +1,168 @@
+"""Wall-treatment test cases as scene dicts (docs/validation/walls.md).
+
+Each builder returns a *raw* scene (the TOML structure as a dict) for
+:func:`psph.scene.resolve`; tests and ``launch/validate_walls.py`` run them.  All are closed
+tanks of still water (or a standing wave) whose exact answer is hydrostatic: p = rho0 g (d - z)
+on every wetted face, the water at rest.
+"""
+import math
+
+WALL = 0.15  # wall thickness of the tanks (m), more than the support at the dx used here
+
+
+def _tank_solids(x0, x1, z0, top):
+    return [
+        {"type": "rectangle", "name": "floor", "x": [x0 - WALL, x1 + WALL], "z": [z0 - WALL, z0]},
+        {"type": "rectangle", "name": "left", "x": [x0 - WALL, x0], "z": [z0 - WALL, top]},
+        {"type": "rectangle", "name": "right", "x": [x1, x1 + WALL], "z": [z0 - WALL, top]},
+    ]
+
+
+def offset_tank(offset, dx=0.025, depth=1.0, width=1.0, kind="hydrostatic", t_end=3.0,
+                diffusion="MO", amplitude=0.02):
+    """A closed tank with every wall off the multiples of dx by ``offset`` dx.
+
+    The left wall sits at x = offset dx, the floor at z = offset dx and the right wall at
+    x = width + 2 offset dx (so the width is no multiple of dx either).  Gauges: ``right`` on
+    the right wall at a quarter of the depth, ``left`` on the left wall at mid-depth,
+    ``bottom`` mid-floor.  ``kind = "standing_wave"`` starts the first mode of amplitude
+    ``amplitude`` (ORACLES.md section 3).
+    """
+    x0 = offset * dx
+    z0 = offset * dx
+    x1 = x0 + width + offset * dx
+    raw = {
+        "scene": {"name": f"offset_tank_{offset:g}"},
+        "time": {"t_end": t_end},
+        "numerics": {"dx": dx, "diffusion": diffusion},
+        "water": {"depth": depth, "bed": z0},
+        "fluid": [{"type": "rectangle", "x": [x0, x1], "z": [z0, z0 + depth]}],
+        "solid": _tank_solids(x0, x1, z0, z0 + 1.5 * depth),
+        "gauge": [
+            {"type": "point", "name": "right", "x": x1, "z": z0 + 0.25 * depth},
+            {"type": "point", "name": "left", "x": x0, "z": z0 + 0.5 * depth},
+            {"type": "point", "name": "bottom", "x": 0.5 * (x0 + x1), "z": z0},
+        ],
+        "output": {"gauge_dt": 0.01},
+    }
+    if kind == "standing_wave":
+        raw["initial"] = {"type": "standing_wave", "amplitude": amplitude, "mode": 1,
+                          "tank": [x0, x1]}
+        raw["gauge"][0]["z"] = z0 + 0.5 * depth
+    return raw
+
+
+def slope_tank(run, dx=0.025, depth=0.5, t_end=None):
+    """Still water over a plane slope of ``run`` : 1 (horizontal : vertical) rising from the
+    floor to above the water at the right end of a 1.5 m tank.  Gauges every dx along the
+    sloping face below the water (``slope`` wall gauge).  ``run = 0`` is not allowed."""
+    length = 1.5
+    top = 1.5 * depth
+    toe = length - top * run  # where the slope leaves the floor
+    slope = {"type": "polygon", "name": "slope",
+             "vertices": [[toe, 0.0], [length, 0.0], [length, top], [length - 0.0, top]]}
+    slope["vertices"] = [[toe, 0.0], [length + WALL, 0.0], [length + WALL, top], [length, top]]
+    wet_end = toe + depth * run
+    raw = {
+        "scene": {"name": f"slope_1_{run:g}"},
+        "time": {"t_end": t_end or 20.0 * math.sqrt(depth / 9.81)},
+        "numerics": {"dx": dx, "diffusion": "AN"},
+        "water": {"depth": depth},
+        "fluid": [{"type": "polygon", "vertices": [[0.0, 0.0], [toe, 0.0], [wet_end, depth],
+                                                   [0.0, depth]]}],
+        "solid": [
+            {"type": "rectangle", "name": "floor", "x": [-WALL, length + WALL], "z": [-WALL, 0.0]},
+            {"type": "rectangle", "name": "left", "x": [-WALL, 0.0], "z": [-WALL, top]},
+            slope,
+        ],
+        "gauge": [{"type": "wall", "name": "slope", "start": [toe + 2 * dx * run / math.hypot(run, 1), 2 * dx / math.hypot(run, 1)],
+                   "end": [toe + (depth - 3 * dx) * run, depth - 3 * dx]}],
+        "output": {"gauge_dt": 0.02},
+    }
+    return raw
+
+
+def v_tank(dx=0.025, depth=0.5, t_end=None):
+    """Still water in a V-shaped tank whose two faces rise at 45 degrees from its bottom
+    vertex at (0, 0).  Gauges along the left face below the water."""
+    top = 1.5 * depth
+    w = WALL
+    left = {"type": "polygon", "name": "left",
+            "vertices": [[0.0, 0.0], [-top, top], [-top - w, top], [-top - w, -w], [0.0, -w]]}
+    right = {"type": "polygon", "name": "right",
+             "vertices": [[0.0, -w], [top + w, -w], [top + w, top], [top, top], [0.0, 0.0]]}
+    raw = {
+        "scene": {"name": "v_tank"},
+        "time": {"t_end": t_end or 20.0 * math.sqrt(depth / 9.81)},
+        "numerics": {"dx": dx, "diffusion": "AN"},
+        "water": {"depth": depth},
+        "fluid": [{"type": "polygon", "vertices": [[0.0, 0.0], [depth, depth], [-depth, depth]]}],
+        "solid": [left, right],
+        "gauge": [{"type": "wall", "name": "face", "start": [-2 * dx, 2 * dx],
+                   "end": [-(depth - 3 * dx), depth - 3 * dx]}],
+        "output": {"gauge_dt": 0.02},
+    }
+    return raw
+
+
+def plate_tank(dx=0.02, left_level=0.4, right_level=0.25, thickness=None, t_end=2.0,
+               plate_x=0.5, width=1.0, slot=None):
+    """A tank split by a vertical plate ``thickness`` (default 2 dx) thick standing on the
+    floor and rising above the water: water at ``left_level`` on its left and
+    ``right_level`` on its right (0: that side dry).  ``slot = (z0, z1)`` cuts an opening
+    through the plate (two plate pieces).  Wall gauges every dx on both faces of the plate
+    (``plate_left``, ``plate_right``), from dx up to 3 dx below each side's level."""
+    thickness = thickness or 2 * dx
+    top = 1.2 * max(left_level, right_level) + 0.1
+    xa, xb = plate_x, plate_x + thickness
+    solids = _tank_solids(0.0, width, 0.0, top)
+    if slot is None:
+        solids.append({"type": "rectangle", "name": "plate", "x": [xa, xb], "z": [-WALL, top]})
+    else:
+        solids.append({"type": "rectangle", "name": "plate_low", "x": [xa, xb], "z": [-WALL, slot[0]]})
+        solids.append({"type": "rectangle", "name": "plate_high", "x": [xa, xb], "z": [slot[1], top]})
+    fluid = []
+    gauges = []
+    if left_level > 0:
+        fluid.append({"type": "rectangle", "x": [0.0, xa], "z": [0.0, left_level]})
+        if slot is None:
+            gauges.append({"type": "wall", "name": "plate_left", "start": [xa, dx],
+                           "end": [xa, left_level - 3 * dx]})
+    if right_level > 0:
+        fluid.append({"type": "rectangle", "x": [xb, width], "z": [0.0, right_level]})
+        if slot is None:
+            gauges.append({"type": "wall", "name": "plate_right", "start": [xb, dx],
+                           "end": [xb, right_level - 3 * dx]})
+    return {
+        "scene": {"name": "plate_tank"},
+        "time": {"t_end": t_end},
+        "numerics": {"dx": dx, "diffusion": "AN"},
+        "water": {"depth": max(left_level, right_level)},
+        "fluid": fluid,
+        "solid": solids,
+        "gauge": gauges,
+        "output": {"gauge_dt": 0.02},
+    }
+
+
+def step_tank(dx=0.025, depth=0.6, step_height=0.25, t_end=None):
+    """A hydrostatic tank 1.2 m long with a step (0.6 m long, ``step_height`` high) on the right
+    half of its floor: a re-entrant corner at the step's foot, a salient one at its edge.
+    Wall gauges along the step's vertical face and along its top."""
+    x_step = 0.6
+    raw = {
+        "scene": {"name": "step_tank"},
+        "time": {"t_end": t_end or 20.0 * math.sqrt(depth / 9.81)},
+        "numerics": {"dx": dx, "diffusion": "AN"},
+        "water": {"depth": depth},
+        "fluid": [{"type": "rectangle", "x": [0.0, 1.2], "z": [0.0, depth]}],
+        "solid": _tank_solids(0.0, 1.2, 0.0, 1.5 * depth) + [
+            {"type": "rectangle", "name": "step", "x": [x_step, 1.2], "z": [-WALL, step_height]}],
+        "gauge": [
+            {"type": "wall", "name": "step_face", "start": [x_step, dx], "end": [x_step, step_height - dx]},
+            {"type": "wall", "name": "step_top", "start": [x_step + dx, step_height],
+             "end": [1.2 - dx, step_height]},
+        ],
+        "output": {"gauge_dt": 0.02},
+    }
+    return raw

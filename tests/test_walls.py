@@ -1,0 +1,148 @@
+"""The general wall treatment: walls off the lattice, thin plates, visibility, slots
+(docs/validation/walls.md; the cases are psph.cases)."""
+import numpy as np
+import pytest
+
+from psph import cases
+from psph.kernels.kernel import SUPPORT
+from psph.kernels.visibility import hidden, segments_cross
+from psph.scene import resolve
+from psph.simulation import Simulation, run_loop
+
+RHO_G = 1000.0 * 9.81
+
+
+def test_segments_cross_is_proper_crossing_only():
+    assert segments_cross(0.0, 0.0, 1.0, 1.0, 0.0, 1.0, 1.0, 0.0)
+    assert not segments_cross(0.0, 0.0, 0.5, 0.5, 1.0, 0.0, 1.0, 1.0)  # apart
+    assert not segments_cross(0.0, 0.0, 1.0, 0.0, 1.0, -1.0, 1.0, 1.0)  # touches at an end
+
+
+def _plate_sim(right_level=0.25):
+    return Simulation(resolve(cases.plate_tank(dx=0.02, left_level=0.4, right_level=right_level)))
+
+
+def test_no_pair_sees_across_a_thin_plate():
+    """Every pair within 3h of a 2 dx plate: hidden exactly when it joins the two sides.
+
+    Fluid on one side never sees fluid on the other, nor the other face's ghosts; it sees its
+    own face's ghosts (all four layers, two of which lie past the far face) and the floor's."""
+    sim = _plate_sim()
+    s = sim._sources(sim.x, sim.z, sim.u, sim.w, sim.rho)
+    xa, xb = 0.5, 0.54
+    faces = sim.boundaries.faces
+    m = len(faces["length"])
+    vertical = np.abs(faces["t"][:, 0]) < 1e-12
+    f_left = np.flatnonzero(vertical & np.isclose(faces["a"][:, 0], xa))[0]
+    f_right = np.flatnonzero(vertical & np.isclose(faces["a"][:, 0], xb))[0]
+    wall_start, cell_faces, face_arr, allow = sim.walls
+    side_of_group = {f_left: -1, m + f_left: -1, f_right: 1, m + f_right: 1}
+    r2max = (SUPPORT * sim.h) ** 2
+    checked = crossing = 0
+    for i in np.flatnonzero(np.abs(sim.x - 0.52) < 4 * SUPPORT * sim.h):
+        c = s["cell_of"][i]
+        lo, hi = wall_start[c], wall_start[c + 1]
+        side_i = -1 if sim.x[i] < xa else 1
+        near = (s["x"] - sim.x[i]) ** 2 + (s["z"] - sim.z[i]) ** 2 < r2max
+        for j in np.flatnonzero(near):
+            hid = hidden(sim.x[i], sim.z[i], -1, s["vx"][j], s["vz"][j], s["group"][j], lo, hi,
+                         cell_faces, face_arr, allow)
+            g = s["group"][j]
+            if g < 0:
+                side_j = -1 if s["x"][j] < xa else 1
+            else:
+                side_j = side_of_group.get(int(g), 0)
+            if side_j == 0:
+                continue  # floor ghosts: seen if the anchor is on i's side, checked below
+            checked += 1
+            crossing += side_j != side_i
+            assert hid == (side_j != side_i), (i, j, g)
+    assert checked > 1000 and crossing > 100
+
+
+def test_dry_side_of_a_plate_stays_dry():
+    """Water on the left of a 2 dx plate, none on the right: after 0.5 s no particle has got
+    through or into the plate (before the rule, the right face's ghosts sat inside the left
+    water's support)."""
+    sim = _plate_sim(right_level=0.0)
+    run_loop(sim, 0.5)
+    assert np.all(sim.x < 0.5)
+    assert sim.particles_inside_solids() == 0 and sim.wall_returns == 0
+
+
+@pytest.mark.slow
+def test_plate_faces_read_their_own_side_and_match_a_thick_plate():
+    """Levels 0.4 m and 0.25 m on the two sides of a 2 dx plate, at rest for 1 s: each face's
+    gauges read its own side's hydrostatic pressure, and the same as with a 0.2 m thick plate
+    (no thin faces, no visibility tests) within 0.2 % of rho g d.
+
+    Tolerances: below mid-depth within 1.5 % (the measured worst, +1.3 %, is the gauge two
+    spacings above the floor corner; the thick plate reads the same, so it is the corner, not
+    the plate); the rest within 1 %.
+    """
+    runs = {}
+    for label, thickness in (("thin", None), ("thick", 0.2)):
+        scene = resolve(cases.plate_tank(dx=0.02, left_level=0.4, right_level=0.25,
+                                         thickness=thickness, t_end=1.0))
+        sim = Simulation(scene)
+        rows = []
+        run_loop(sim, 1.0, on_gauges=lambda t, p: rows.append((t, *p)), gauge_dt=0.02)
+        a = np.array(rows)
+        runs[label] = (sim.gauges, a[a[:, 0] > 0.7, 1:].mean(axis=0))
+    for label, (g, p) in runs.items():
+        for side, level in (("plate_left", 0.4), ("plate_right", 0.25)):
+            sel = np.array([n.startswith(side) for n in g.names])
+            exact = RHO_G * (level - g.z[sel])
+            err = (p[sel] - exact) / (RHO_G * level)
+            low = g.z[sel] < 0.5 * level
+            assert np.all(np.abs(err[low]) < 0.015), (label, side, err)
+            assert np.all(np.abs(err[~low]) < 0.01), (label, side, err)
+    assert np.allclose(runs["thin"][1], runs["thick"][1], atol=0.002 * RHO_G * 0.4)
+
+
+@pytest.mark.slow
+def test_hydrostatic_tank_does_not_depend_on_where_the_walls_sit():
+    """Every wall 0, 0.25, 0.5 and 0.75 dx off the multiples of dx (right wall 2x that): after
+    2 s the gauges on the right wall, the left wall and the floor read rho g (d - z) within
+    0.6 % (the MO drift of the free surface, tests/test_physics.py, is part of it) and their
+    spread across the four offsets is below 0.3 % of rho g d (docs/validation/walls.md)."""
+    errs = []
+    for offset in (0.0, 0.25, 0.5, 0.75):
+        scene = resolve(cases.offset_tank(offset, t_end=2.0))
+        sim = Simulation(scene)
+        rows = []
+        run_loop(sim, 2.0, on_gauges=lambda t, p: rows.append((t, *p)), gauge_dt=0.02)
+        a = np.array(rows)
+        p = a[a[:, 0] > 1.4, 1:].mean(axis=0)
+        exact = RHO_G * (sim.gauges.swl - sim.gauges.z)
+        errs.append((p - exact) / exact)
+        assert sim.wall_returns == 0
+    errs = np.array(errs)
+    assert np.all(np.abs(errs) < 0.006), errs
+    assert np.all(errs.max(axis=0) - errs.min(axis=0) < 0.003), errs
+
+
+@pytest.mark.slow
+def test_levels_equalise_through_a_slot_only_with_mass_exact():
+    """Two reservoirs (0.4 m, 0.2 m) joined by one slot through a 2 dx plate: in 1 s water flows
+    from the high side to the low one, nothing is inside the plate at the end of a step, and
+    the mass is exact.  Open item (docs/validation/walls.md): the water rushing into the empty
+    slot crosses the slot's salient corners, where the ghosts mirror into the still-dry slot
+    and carry no pressure; the wall-return safety net puts those particles back (counted)."""
+    scene = resolve(cases.plate_tank(dx=0.02, left_level=0.4, right_level=0.2, slot=(0.06, 0.12),
+                                     t_end=1.0))
+    sim = Simulation(scene)
+    m0 = sim.diagnostics()["mass"]
+    left0 = int((sim.x < 0.5).sum())
+    right0 = int((sim.x > 0.54).sum())
+    bad = []
+
+    def check(s):
+        inside = (s.x > 0.5) & (s.x < 0.54) & ((s.z < 0.06) | (s.z > 0.12))
+        bad.append(int(inside.sum()))
+        return False
+
+    run_loop(sim, 1.0, on_step=check)
+    assert (sim.x < 0.5).sum() < left0 - 30 and (sim.x > 0.54).sum() > right0 + 30
+    assert max(bad) == 0
+    assert sim.diagnostics()["mass"] == m0
