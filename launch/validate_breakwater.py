@@ -9,6 +9,11 @@
    wall, dp series and spectra overlaid (the paper's Figs. 2-4), with run times.
 
     NUMBA_NUM_THREADS=2 .venv/bin/python launch/validate_breakwater.py [--replot]
+    .venv/bin/python launch/validate_breakwater.py --off-lattice   # only the dx = 0.0135 m run
+
+3. ``--off-lattice``: ``vertical_breakwater_small`` at dx = 0.0135 m, whose wall at x = 2 m is
+   0.15 dx off the multiples of dx, against theory and the on-lattice d/40 run (2 m/148,
+   within 0.1 % of the same dx); stored as ``small_off_lattice`` in breakwater.json.
 
 Every run on 2 ranks.  About 20 minutes on the 2-core VM.  Writes docs/validation/breakwater.json and the figures
 docs/validation/breakwater_*.png (psph plot of the runs, overlaid).
@@ -77,8 +82,21 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", default=str(ROOT / "runs" / "validate_breakwater"))
     ap.add_argument("--replot", action="store_true")
+    ap.add_argument("--off-lattice", action="store_true")
     args = ap.parse_args()
     runs = Path(args.runs)
+    if args.off_lattice:
+        out = runs / "small_dx0.0135"
+        wall = run("vertical_breakwater_small", out, ["numerics.dx=0.0135"])
+        rows, a_wall = small_amplitude(out)
+        res = json.loads((DOCS / "breakwater.json").read_text())
+        res["small_off_lattice"] = {"dx": 0.0135, "wall_s": wall, "rows": rows, "a_wall": a_wall}
+        (DOCS / "breakwater.json").write_text(json.dumps(res, indent=1))
+        on = res["small"][-1]["rows"]
+        for r, r_on in zip(rows, on):
+            print(f"z/d {r['z_d']}: p1 {r['p1']:.2f} Pa ({100 * r['p1_error']:+.1f} % of theory; "
+                  f"on-lattice d/40 {100 * r_on['p1_error']:+.1f} %)", flush=True)
+        return
     res = {"small": [], "paper": []}
     old = json.loads((DOCS / "breakwater.json").read_text()) if args.replot else None
     for n in RESOLUTIONS:

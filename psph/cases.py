@@ -166,3 +166,84 @@ def step_tank(dx=0.025, depth=0.6, step_height=0.25, t_end=None):
         "output": {"gauge_dt": 0.02},
     }
     return raw
+
+
+def run_at_rest(raw, window=0.3):
+    """Run a still-water case and compare its gauges with hydrostatics.
+
+    Returns a dict: ``names, x, z`` of the gauge points, ``p`` (mean over the last
+    ``window`` fraction of the run), ``exact`` = rho0 g (SWL - z), ``err`` = (p - exact) /
+    (rho0 g d), ``umax`` / sqrt(g d) at the end, ``inside`` (fluid particles inside solids),
+    ``wall_returns``, ``mass_drift`` and ``wall_s``.  Serial (one rank).
+    """
+    import time
+
+    import numpy as np
+
+    from .scene import resolve
+    from .simulation import Simulation, run_loop
+
+    scene = resolve(raw)
+    sim = Simulation(scene)
+    rows = []
+    t0 = time.perf_counter()
+    m0 = sim.diagnostics()["mass"]
+    t_end = scene["time"]["t_end"]
+    run_loop(sim, t_end, on_gauges=lambda t, p: rows.append((t, *p)),
+             gauge_dt=scene["output"]["gauge_dt"])
+    wall = time.perf_counter() - t0
+    a = np.array(rows)
+    p = a[a[:, 0] >= (1 - window) * t_end, 1:].mean(axis=0)
+    phys = scene["physics"]
+    d = scene["water"]["depth"]
+    g = sim.gauges
+    exact = phys["rho0"] * phys["g"] * np.maximum(g.swl - g.z, 0.0)
+    diag = sim.diagnostics()
+    return {"names": list(g.names), "x": g.x, "z": g.z, "p": p, "exact": exact,
+            "err": (p - exact) / (phys["rho0"] * phys["g"] * d),
+            "umax": diag["umax"] / math.sqrt(phys["g"] * d),
+            "inside": sim.particles_inside_solids(), "wall_returns": sim.wall_returns,
+            "mass_drift": abs(diag["mass"] - m0) / m0, "wall_s": wall,
+            "fluid": len(sim.x), "ghosts": len(sim.ghosts["x"]), "t_end": t_end}
+
+
+def standing_wave_offset_overrides(offset, dx=0.0125):
+    """``--set`` overrides that move the shipped standing wave's left wall (and its gauges)
+    ``offset`` dx off the multiples of dx and its right wall 2 ``offset`` dx off."""
+    x0 = offset * dx
+    x1 = 1.0 + 2 * offset * dx
+    return [f"fluid.0.x=[{x0!r}, {x1!r}]", f"solid.0.x=[{x0 - 0.1!r}, {x1 + 0.1!r}]",
+            f"solid.1.x=[{x0 - 0.1!r}, {x0!r}]", f"solid.2.x=[{x1!r}, {x1 + 0.1!r}]",
+            f"initial.tank=[{x0!r}, {x1!r}]", f"gauge.0.start=[{x0!r}, 0.0]",
+            f"gauge.0.end=[{x0!r}, 0.5]", f"numerics.dx={dx!r}"]
+
+
+def standing_wave_at_offset(offset, dx=0.0125):
+    """Run the shipped standing wave with its walls ``offset`` dx off the lattice.
+
+    Returns a dict: ``period_ratio`` (linear theory / fitted, from the centre of mass),
+    ``force_ratio`` (first-harmonic amplitude of the wall force int dp dz below the SWL over
+    linear theory, ORACLES.md section 3) and ``wall_s``.
+    """
+    import numpy as np
+
+    from .analysis import fit_damped_cosine, project_damped_cosine, record_standing_wave
+
+    sc, sim, t, p, xc, wall = record_standing_wave(standing_wave_offset_overrides(offset, dx))
+    g = sc["physics"]["g"]
+    rho0 = sc["physics"]["rho0"]
+    d = sc["water"]["depth"]
+    x0, x1 = sc["initial"]["tank"]
+    k = sc["initial"]["mode"] * math.pi / (x1 - x0)
+    omega0 = math.sqrt(g * k * math.tanh(k * d))
+    fit = fit_damped_cosine(t, xc, omega0)
+    zr = sim.gauges.z - (sc["water"]["bed"] + d)
+    below = zr <= 1e-12
+    a = sc["initial"]["amplitude"]
+    theory = rho0 * g * a * np.cosh(k * (zr + d)) / math.cosh(k * d)
+    keep = t >= 0.5 * 2 * math.pi / omega0
+    F = np.trapezoid(p[:, below], zr[below], axis=1)
+    F_th = np.trapezoid(theory[below], zr[below])
+    amp = project_damped_cosine(t[keep], F[keep], fit["omega"], fit["gamma"])["amplitude"]
+    return {"period_ratio": omega0 / fit["omega"], "force_ratio": amp / F_th, "wall_s": wall,
+            "wall_returns": sim.wall_returns}

@@ -17,6 +17,7 @@ BIN = Path(sys.executable).parent
 MPIEXEC = BIN / "mpiexec"
 ADVANCE = ROOT / "tests" / "mpi" / "advance.py"
 ROTATING = ROOT / "tests" / "scenes" / "rotating_patch.toml"
+SLOTTED = ROOT / "tests" / "scenes" / "slotted_plate.toml"
 STEPS = 200
 
 pytestmark = pytest.mark.skipif(not MPIEXEC.exists(), reason="no mpiexec next to the interpreter")
@@ -84,6 +85,20 @@ def test_particles_crossing_faces_same_on_n_ranks(rotating, ranks):
     assert r["to_right"] > 0 and r["to_left"] > 0
     if ranks == 3:
         assert r["rebalances"] >= 1
+
+
+@pytest.mark.parametrize("ranks, cuts", [(2, "[0.515]"), (3, "[0.17, 0.515]")])
+def test_slotted_plate_across_slab_faces_same_on_n_ranks(tmp, ranks, cuts):
+    """A slotted plate 2 dx thick with a slab face through it (and, on 3 ranks, one more
+    within a halo of it): thin-face visibility, overhang ghosts and the gauges on both faces
+    give the 1-rank particles and gauges within round-off after 60 steps of the flow into
+    the slot (measured 1e-13 relative on 2 ranks).  Longer runs drift apart faster than
+    round-off: by 150 steps 2e-8, from the wall returns at the slot's corners (a discrete
+    bisection per particle) and the jet they perturb, not from a rank-dependent rule."""
+    one = _advance(tmp, SLOTTED, 1, steps=60)
+    many = _advance(tmp, SLOTTED, ranks, steps=60,
+                    extra=(f"parallel.cuts={cuts}", "parallel.rebalance_every=0"))
+    _same(one, many)
 
 
 def test_rank_that_raises_stops_the_whole_run(tmp_path):
