@@ -142,3 +142,63 @@ class Boundaries:
         ax[on] -= eps * self.faces["n"][seg[on], 0]
         az[on] -= eps * self.faces["n"][seg[on], 1]
         return ax, az
+
+    def return_to_fluid(self, x, z, u, w, x_start, z_start, polys, U):
+        """Put a fluid particle that ended a step inside a solid back out of it.
+
+        The ghost pressure only repels a particle through the asymmetry of its support, which
+        is weak where p is near 0: at the free surface a moving piston can let a particle
+        cross its face (measured in the wave flume: 2-4 particles in 7 s, which then fell
+        through the empty inside of the paddle and drove dt down 10-fold).  The particle goes
+        back along the way it came: from its end position toward its start-of-step position
+        (or, if that was inside too, toward the nearest fluid particle outside every solid),
+        to the boundary crossing found by bisection, and on past it by the depth it had gone
+        in (at least dx/8).  The inward part of its velocity relative to the solid along that
+        path is reversed (a specular bounce).  Sending it to the nearest face instead can put
+        it behind a paddle, where it leaves the flume; stacking it at a fixed offset piles
+        particles into one cell.  Modifies ``x, z, u, w`` in place; ``polys`` are the solids now (the piston
+        displaced), ``U`` the piston's velocity.  Returns ``(count, (x, z) of the first
+        before it was moved)``, or None when no particle is inside a solid.
+        """
+        which = geometry.inside_which(x, z, polys)
+        idx = np.flatnonzero(which >= 0)
+        if len(idx) == 0:
+            return None
+        first = (float(x[idx[0]]), float(z[idx[0]]))
+        free = np.flatnonzero(which < 0)
+        for i in idx:
+            p = np.array([x[i], z[i]])
+            target = None
+            came_from_outside = False
+            if x_start is not None:
+                q = np.array([x_start[i], z_start[i]])
+                if geometry.inside_which(q[:1], q[1:], polys)[0] < 0:
+                    target, came_from_outside = q, True
+            if target is None:
+                if len(free) == 0:
+                    continue
+                j = free[np.argmin((x[free] - p[0]) ** 2 + (z[free] - p[1]) ** 2)]
+                target = np.array([x[j], z[j]])
+            lo, hi = 0.0, 1.0  # fraction along p -> target: inside at lo, outside at hi
+            for _ in range(40):
+                mid = 0.5 * (lo + hi)
+                r = p + mid * (target - p)
+                if geometry.inside_which(r[:1], r[1:], polys)[0] >= 0:
+                    lo = mid
+                else:
+                    hi = mid
+            path = target - p
+            length = float(np.hypot(*path))
+            n = path / max(length, 1e-300)
+            crossing = p + hi * path
+            depth = max(hi * length, 0.125 * self.dx)
+            if not came_from_outside:  # stop short of the fluid particle it heads for
+                depth = min(depth, 0.5 * (1.0 - hi) * length)
+            back = crossing + depth * n
+            x[i], z[i] = back
+            Ui = U if which[i] == self.piston_index else 0.0
+            vn = (u[i] - Ui) * n[0] + w[i] * n[1]
+            if vn < 0:
+                u[i] -= 2.0 * vn * n[0]
+                w[i] -= 2.0 * vn * n[1]
+        return len(idx), first

@@ -17,6 +17,7 @@ import numpy as np
 
 from . import geometry
 from .boundaries import Boundaries, scene_polygons
+from .gauges import Gauges
 from .kernels import diffusion as kdiff
 from .kernels.kernel import SUPPORT
 from .kernels.mls import N_MATRIX, mls_interpolate, mls_moments, mls_solve
@@ -104,84 +105,6 @@ def beta_field(scene, x, z, structure_segments, h):
     ramp = scene["numerics"]["hy_ramp_width"] or SUPPORT * h
     r = geometry.distance_to_segments(x, z, structure_segments)
     return np.clip((r - mo) / ramp, 0.0, 1.0)
-
-
-class Gauges:
-    """Point pressure gauges (MLS over fluid within 3h); wall gauges are rows of points."""
-
-    def __init__(self, scene, dx):
-        self.names = []
-        self.wave_names = []
-        self.wave_x = []
-        qx, qz = [], []
-        bed = scene["water"]["bed"]
-        d = scene["water"]["depth"]
-        for g in scene["gauge"]:
-            if g["type"] == "wave":
-                self.wave_names.append(g["name"])
-                self.wave_x.append(g["x"])
-            elif g["type"] == "point":
-                self.names.append(g["name"])
-                qx.append(g["x"])
-                qz.append(g["z"])
-            else:
-                a = np.array(g["start"])
-                b = np.array(g["end"])
-                step = g["spacing"] or dx
-                n = max(int(round(np.linalg.norm(b - a) / step)), 0) + 1
-                pts = [a + s * (b - a) for s in np.linspace(0.0, 1.0, n)]
-                # label by height above the bed in units of d (z0.79 as in the paper);
-                # points of a horizontal segment share a height and are numbered instead
-                labels = [f"z{round((pt[1] - bed) / d, 3):g}" for pt in pts]
-                if len(set(labels)) < len(labels):
-                    labels = [f"s{i:03d}" for i in range(len(pts))]
-                for pt, label in zip(pts, labels):
-                    self.names.append(f"{g['name']}:{label}")
-                    qx.append(pt[0])
-                    qz.append(pt[1])
-        self.x = np.array(qx, dtype=np.float64)
-        self.z = np.array(qz, dtype=np.float64)
-        self.swl = bed + d
-        # a wave gauge is a vertical line of points every dx/2 from the bed to 2 d above it
-        self.wave_z = bed + np.arange(0.0, 3.0 * d, 0.5 * dx)
-
-    def columns(self):
-        """CSV column names: ``<gauge>:p`` and ``<gauge>:dp`` for every point, then
-        ``<wave gauge>:eta``."""
-        cols = []
-        for n in self.names:
-            cols += [f"{n}:p", f"{n}:dp"]
-        return cols + [f"{n}:eta" for n in self.wave_names]
-
-    def query_points(self):
-        """All points whose MLS moments are summed: pressure points, then wave lines."""
-        wx = np.repeat(np.asarray(self.wave_x, dtype=np.float64), len(self.wave_z))
-        wz = np.tile(self.wave_z, len(self.wave_x))
-        return np.concatenate([self.x, wx]), np.concatenate([self.z, wz])
-
-    def elevation(self, shepard):
-        """Free-surface elevation eta (above SWL) of each wave gauge from the Shepard sums
-        sum_j W_j V_j along its line: the highest point where the sum (the kernel's fluid
-        fraction: 1 inside, 1/2 on a flat surface) crosses 1/2, linearly interpolated."""
-        nz = len(self.wave_z)
-        eta = np.empty(len(self.wave_x))
-        for k in range(len(self.wave_x)):
-            s = shepard[k * nz:(k + 1) * nz]
-            wet = np.flatnonzero(s >= 0.5)
-            if len(wet) == 0:
-                eta[k] = np.nan
-                continue
-            i = wet[-1]
-            if i + 1 < nz:
-                f = (s[i] - 0.5) / max(s[i] - s[i + 1], 1e-300)
-                eta[k] = self.wave_z[i] + f * (self.wave_z[i + 1] - self.wave_z[i]) - self.swl
-            else:
-                eta[k] = self.wave_z[i] - self.swl
-        return eta
-
-    def dynamic(self, p, rho0, g):
-        """dp = p - rho0 g (SWL - z) below the still-water level, p above (MODEL.md sec. 6)."""
-        return p - rho0 * g * np.maximum(self.swl - self.z, 0.0)
 
 
 #: Halo width in units of h: 3h pair reach + 6h ghost-to-node mirror + 3h node support + 3h
@@ -756,71 +679,23 @@ class Simulation:
         return s
 
     def _return_to_fluid(self, x_start=None, z_start=None):
-        """Put a fluid particle that ended a step inside a solid back out of it.
-
-        The ghost pressure only repels a particle through the asymmetry of its support, which
-        is weak where p is near 0: at the free surface a moving piston can let a particle
-        cross its face (measured in the wave flume: 2-4 particles in 7 s, which then fell
-        through the empty inside of the paddle and drove dt down 10-fold).  The particle goes
-        back along the way it came: from its end position toward its start-of-step position
-        (or, if that was inside too, toward the nearest fluid particle outside every solid),
-        to the boundary crossing found by bisection, and on past it by the depth it had gone
-        in (at least dx/8).  The inward part of its velocity relative to the solid along that
-        path is reversed (a specular bounce).  Sending it to the nearest face instead can put
-        it behind a paddle, where it leaves the flume; stacking it at a fixed offset piles
-        particles into one cell.  Rank-local; summary.json counts them (``wall_returns``).
-        """
+        """Put fluid particles that ended a step inside a solid back out of it
+        (:meth:`psph.boundaries.Boundaries.return_to_fluid`); the first is reported on stderr
+        and summary.json counts them (``wall_returns``).  Rank-local."""
         if not self.solids:
             return
-        polys = self.solids_now()
-        which = geometry.inside_which(self.x, self.z, polys)
-        idx = np.flatnonzero(which >= 0)
-        if len(idx) == 0:
+        U = self.piston(self.t)[1] if self.piston is not None else 0.0
+        back = self.boundaries.return_to_fluid(self.x, self.z, self.u, self.w, x_start, z_start,
+                                               self.solids_now(), U)
+        if back is None:
             return
+        count, (xi, zi) = back
         if self.wall_returns == 0:  # the first one is reported where it happened
-            i0 = idx[0]
             print(f"psph: note: rank {self.reducer.rank}: a fluid particle ended step "
                   f"{self.step_count} (t = {self.t:.6g} s) inside a solid at (x, z) = "
-                  f"({self.x[i0]:.4g}, {self.z[i0]:.4g}) m and was put back; summary.json "
-                  f"counts them (wall_returns)", file=sys.stderr, flush=True)
-        free = np.flatnonzero(which < 0)
-        U = self.piston(self.t)[1] if self.piston is not None else 0.0
-        for i in idx:
-            p = np.array([self.x[i], self.z[i]])
-            target = None
-            came_from_outside = False
-            if x_start is not None:
-                q = np.array([x_start[i], z_start[i]])
-                if geometry.inside_which(q[:1], q[1:], polys)[0] < 0:
-                    target, came_from_outside = q, True
-            if target is None:
-                if len(free) == 0:
-                    continue
-                j = free[np.argmin((self.x[free] - p[0]) ** 2 + (self.z[free] - p[1]) ** 2)]
-                target = np.array([self.x[j], self.z[j]])
-            lo, hi = 0.0, 1.0  # fraction along p -> target: inside at lo, outside at hi
-            for _ in range(40):
-                mid = 0.5 * (lo + hi)
-                r = p + mid * (target - p)
-                if geometry.inside_which(r[:1], r[1:], polys)[0] >= 0:
-                    lo = mid
-                else:
-                    hi = mid
-            path = target - p
-            length = float(np.hypot(*path))
-            n = path / max(length, 1e-300)
-            crossing = p + hi * path
-            depth = max(hi * length, 0.125 * self.dx)
-            if not came_from_outside:  # stop short of the fluid particle it heads for
-                depth = min(depth, 0.5 * (1.0 - hi) * length)
-            back = crossing + depth * n
-            self.x[i], self.z[i] = back
-            Ui = U if which[i] == self.piston_index else 0.0
-            vn = (self.u[i] - Ui) * n[0] + self.w[i] * n[1]
-            if vn < 0:
-                self.u[i] -= 2.0 * vn * n[0]
-                self.w[i] -= 2.0 * vn * n[1]
-        self.wall_returns += len(idx)
+                  f"({xi:.4g}, {zi:.4g}) m and was put back; summary.json counts them "
+                  f"(wall_returns)", file=sys.stderr, flush=True)
+        self.wall_returns += count
 
     def _remove(self, gone):
         """Drop the particles flagged in ``gone`` (``numerics.escape = "remove"``), counting

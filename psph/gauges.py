@@ -1,0 +1,86 @@
+"""Gauge points: pressure gauges (points, rows along wall segments) and wave gauges.
+
+Positions only and the arithmetic on their samples; the MLS sums at them are the
+simulation's (:meth:`psph.simulation.Simulation.sample_gauges`), which sees them from the
+anchors :meth:`psph.boundaries.Boundaries.gauge_anchors` gives (a gauge on a thin plate reads
+its own side).  Column names and units: docs/scenes.md, docs/output.md.
+"""
+import numpy as np
+
+
+class Gauges:
+    """Point pressure gauges (MLS over fluid within 3h); wall gauges are rows of points."""
+
+    def __init__(self, scene, dx):
+        self.names = []
+        self.wave_names = []
+        self.wave_x = []
+        qx, qz = [], []
+        bed = scene["water"]["bed"]
+        d = scene["water"]["depth"]
+        for g in scene["gauge"]:
+            if g["type"] == "wave":
+                self.wave_names.append(g["name"])
+                self.wave_x.append(g["x"])
+            elif g["type"] == "point":
+                self.names.append(g["name"])
+                qx.append(g["x"])
+                qz.append(g["z"])
+            else:
+                a = np.array(g["start"])
+                b = np.array(g["end"])
+                step = g["spacing"] or dx
+                n = max(int(round(np.linalg.norm(b - a) / step)), 0) + 1
+                pts = [a + s * (b - a) for s in np.linspace(0.0, 1.0, n)]
+                # label by height above the bed in units of d (z0.79 as in the paper);
+                # points of a horizontal segment share a height and are numbered instead
+                labels = [f"z{round((pt[1] - bed) / d, 3):g}" for pt in pts]
+                if len(set(labels)) < len(labels):
+                    labels = [f"s{i:03d}" for i in range(len(pts))]
+                for pt, label in zip(pts, labels):
+                    self.names.append(f"{g['name']}:{label}")
+                    qx.append(pt[0])
+                    qz.append(pt[1])
+        self.x = np.array(qx, dtype=np.float64)
+        self.z = np.array(qz, dtype=np.float64)
+        self.swl = bed + d
+        # a wave gauge is a vertical line of points every dx/2 from the bed to 2 d above it
+        self.wave_z = bed + np.arange(0.0, 3.0 * d, 0.5 * dx)
+
+    def columns(self):
+        """CSV column names: ``<gauge>:p`` and ``<gauge>:dp`` for every point, then
+        ``<wave gauge>:eta``."""
+        cols = []
+        for n in self.names:
+            cols += [f"{n}:p", f"{n}:dp"]
+        return cols + [f"{n}:eta" for n in self.wave_names]
+
+    def query_points(self):
+        """All points whose MLS moments are summed: pressure points, then wave lines."""
+        wx = np.repeat(np.asarray(self.wave_x, dtype=np.float64), len(self.wave_z))
+        wz = np.tile(self.wave_z, len(self.wave_x))
+        return np.concatenate([self.x, wx]), np.concatenate([self.z, wz])
+
+    def elevation(self, shepard):
+        """Free-surface elevation eta (above SWL) of each wave gauge from the Shepard sums
+        sum_j W_j V_j along its line: the highest point where the sum (the kernel's fluid
+        fraction: 1 inside, 1/2 on a flat surface) crosses 1/2, linearly interpolated."""
+        nz = len(self.wave_z)
+        eta = np.empty(len(self.wave_x))
+        for k in range(len(self.wave_x)):
+            s = shepard[k * nz:(k + 1) * nz]
+            wet = np.flatnonzero(s >= 0.5)
+            if len(wet) == 0:
+                eta[k] = np.nan
+                continue
+            i = wet[-1]
+            if i + 1 < nz:
+                f = (s[i] - 0.5) / max(s[i] - s[i + 1], 1e-300)
+                eta[k] = self.wave_z[i] + f * (self.wave_z[i + 1] - self.wave_z[i]) - self.swl
+            else:
+                eta[k] = self.wave_z[i] - self.swl
+        return eta
+
+    def dynamic(self, p, rho0, g):
+        """dp = p - rho0 g (SWL - z) below the still-water level, p above (MODEL.md sec. 6)."""
+        return p - rho0 * g * np.maximum(self.swl - self.z, 0.0)
