@@ -3,7 +3,6 @@ step, thin plates and a slot (the cases of psph.cases).  Serial; about 10 minute
 2-core VM.  ``.venv/bin/python launch/validate_walls.py [--quick]``"""
 import json
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -13,22 +12,22 @@ from psph import cases
 ROOT = Path(__file__).resolve().parents[1]
 quick = "--quick" in sys.argv
 
-runs = [(f"offset {o:g} dx", cases.offset_tank(o, t_end=2.0 if quick else 3.0))
+low = {"plate_right": 0.25}
+runs = [(f"offset {o:g} dx", cases.offset_tank(o, t_end=2.0 if quick else 3.0), None)
         for o in (0.0, 0.25, 0.5, 0.75)]
-runs += [("plate 2 dx, 0.4 / 0.25 m", cases.plate_tank(t_end=1.0)),
-         ("plate 0.2 m, 0.4 / 0.25 m", cases.plate_tank(t_end=1.0, thickness=0.2)),
-         ("plate 2 dx, one side dry", cases.plate_tank(t_end=1.0, right_level=0.0)),
-         ("step (salient + re-entrant)", cases.step_tank(t_end=1.5 if quick else None)),
-         ("slope 1:2", cases.slope_tank(2.0, t_end=1.5 if quick else None)),
-         ("slope 1:1", cases.slope_tank(1.0, t_end=1.5 if quick else None)),
-         ("V tank 45 deg", cases.v_tank(t_end=1.5 if quick else None))]
+runs += [("plate 2 dx, 0.4 / 0.25 m", cases.plate_tank(t_end=1.0), low),
+         ("plate 0.2 m, 0.4 / 0.25 m", cases.plate_tank(t_end=1.0, thickness=0.2), low),
+         ("plate 2 dx, one side dry", cases.plate_tank(t_end=1.0, right_level=0.0), None),
+         ("step (salient + re-entrant)", cases.step_tank(t_end=1.5 if quick else None), None),
+         ("slope 1:2", cases.slope_tank(2.0, t_end=1.5 if quick else None), None),
+         ("slope 1:1", cases.slope_tank(1.0, t_end=1.5 if quick else None), None),
+         ("V tank 45 deg", cases.v_tank(t_end=1.5 if quick else None), None)]
 
 results = {}
 lines = []
-for label, raw in runs:
-    t0 = time.perf_counter()
+for label, raw, levels in runs:
     try:
-        r = cases.run_at_rest(raw)
+        r = cases.run_at_rest(raw, levels=levels)
     except Exception as exc:  # a case that fails is a result of this page, not a crash
         results[label] = {"failed": str(exc)}
         lines.append(f"| {label} | failed: {exc} | | | | | |")

@@ -53,16 +53,16 @@ def offset_tank(offset, dx=0.025, depth=1.0, width=1.0, kind="hydrostatic", t_en
 
 
 def slope_tank(run, dx=0.025, depth=0.5, t_end=None):
-    """Still water over a plane slope of ``run`` : 1 (horizontal : vertical) rising from the
-    floor to above the water at the right end of a 1.5 m tank.  Gauges every dx along the
-    sloping face below the water (``slope`` wall gauge).  ``run = 0`` is not allowed."""
-    length = 1.5
+    """Still water over a plane slope of ``run`` : 1 (horizontal : vertical) that leaves the
+    floor 1 m from the left wall and rises to 1.5 d.  Gauges every dx along the sloping face
+    below the water (``slope`` wall gauge), from 2 dx above its toe to 3 dx below the SWL."""
+    toe = 1.0
     top = 1.5 * depth
-    toe = length - top * run  # where the slope leaves the floor
-    slope = {"type": "polygon", "name": "slope",
-             "vertices": [[toe, 0.0], [length, 0.0], [length, top], [length - 0.0, top]]}
-    slope["vertices"] = [[toe, 0.0], [length + WALL, 0.0], [length + WALL, top], [length, top]]
+    crest = toe + top * run
     wet_end = toe + depth * run
+    slope = {"type": "polygon", "name": "slope",
+             "vertices": [[toe, 0.0], [crest + WALL, 0.0], [crest + WALL, top], [crest, top]]}
+    s = 1.0 / math.hypot(run, 1.0)
     raw = {
         "scene": {"name": f"slope_1_{run:g}"},
         "time": {"t_end": t_end or 20.0 * math.sqrt(depth / 9.81)},
@@ -71,11 +71,11 @@ def slope_tank(run, dx=0.025, depth=0.5, t_end=None):
         "fluid": [{"type": "polygon", "vertices": [[0.0, 0.0], [toe, 0.0], [wet_end, depth],
                                                    [0.0, depth]]}],
         "solid": [
-            {"type": "rectangle", "name": "floor", "x": [-WALL, length + WALL], "z": [-WALL, 0.0]},
+            {"type": "rectangle", "name": "floor", "x": [-WALL, crest + WALL], "z": [-WALL, 0.0]},
             {"type": "rectangle", "name": "left", "x": [-WALL, 0.0], "z": [-WALL, top]},
             slope,
         ],
-        "gauge": [{"type": "wall", "name": "slope", "start": [toe + 2 * dx * run / math.hypot(run, 1), 2 * dx / math.hypot(run, 1)],
+        "gauge": [{"type": "wall", "name": "slope", "start": [toe + 2 * dx * run * s, 2 * dx * s],
                    "end": [toe + (depth - 3 * dx) * run, depth - 3 * dx]}],
         "output": {"gauge_dt": 0.02},
     }
@@ -168,8 +168,11 @@ def step_tank(dx=0.025, depth=0.6, step_height=0.25, t_end=None):
     return raw
 
 
-def run_at_rest(raw, window=0.3):
+def run_at_rest(raw, window=0.3, levels=None):
     """Run a still-water case and compare its gauges with hydrostatics.
+
+    ``levels``: {gauge-name prefix: still-water level} for gauges whose water is not at the
+    scene's SWL (the low side of a plate).
 
     Returns a dict: ``names, x, z`` of the gauge points, ``p`` (mean over the last
     ``window`` fraction of the run), ``exact`` = rho0 g (SWL - z), ``err`` = (p - exact) /
@@ -197,7 +200,10 @@ def run_at_rest(raw, window=0.3):
     phys = scene["physics"]
     d = scene["water"]["depth"]
     g = sim.gauges
-    exact = phys["rho0"] * phys["g"] * np.maximum(g.swl - g.z, 0.0)
+    swl = np.full(len(g.z), g.swl)
+    for prefix, level in (levels or {}).items():
+        swl[[n.startswith(prefix) for n in g.names]] = level
+    exact = phys["rho0"] * phys["g"] * np.maximum(swl - g.z, 0.0)
     diag = sim.diagnostics()
     return {"names": list(g.names), "x": g.x, "z": g.z, "p": p, "exact": exact,
             "err": (p - exact) / (phys["rho0"] * phys["g"] * d),

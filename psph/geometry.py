@@ -15,8 +15,8 @@ described in docs/model.md (section "Solid walls") and docs/architecture.md:
   layers parallel to the face at depths (l + 1/2) dx behind it, spaced L/round(L/dx) along
   it, each mirrored through its foot point on the face.  At a re-entrant vertex the wedge
   the two layers leave open is filled (a lattice for a right angle, rings otherwise) with
-  ghosts mirrored through the vertex; at a salient vertex the two layers overlap and each
-  point is kept by the nearer face.  A ghost serves exactly one face (or one wedge): a plate
+  ghosts mirrored through the vertex; at a salient vertex the two layers overlap, each point
+  is kept by the nearer face and mirrored through the vertex as well.  A ghost serves exactly one face (or one wedge): a plate
   thinner than the ghost depth has a full set of layers behind each of its faces, and the
   visibility rule keeps each side's ghosts away from the other side's fluid.
 * Fluid regions are filled on a lattice of their own, anchored at the region's lower-left
@@ -421,7 +421,11 @@ def face_ghosts(faces, dx, depth, window=None, face_ids=None, solids=None):
     between faces i (ending there) and j: the wedge between n_i and n_j is filled, for a right
     angle with the lattice v + (p + 1/2) dx n_i + (q + 1/2) dx n_j, otherwise with rings of
     radius (l + 1/2) dx holding round(theta r/dx) points each; each wedge ghost is the point
-    reflection of its node through v (ds = |ghost - v|), up to a radius depth + dx/2.
+    reflection of its node through v (ds = |ghost - v|), up to a radius depth + dx/2.  The
+    overlap at a salient vertex v is the corner's too: its points, kept by the nearer face,
+    are point reflections through v (measured on a submerged step: with mirrors through the
+    nearer face the still water near the edge spun up to 0.15 sqrt(g d) by t sqrt(g/d) = 20,
+    with the point reflection to 0.05, docs/validation/walls.md).
 
     Groups: face i is group i, wedge w is group 2m + w (m faces).  A face ghost that lies
     outside every one of ``solids`` (the layers of a thin plate reaching past its far face)
@@ -457,8 +461,11 @@ def face_ghosts(faces, dx, depth, window=None, face_ids=None, solids=None):
         di = (ll + 0.5) * dx
         pos = foot + di[:, None] * n[i][None]
         keep = _in_window(pos[:, 0], window)
-        for j, salient in ((faces["prev"][i], faces["salient_prev"][i]),
-                           (faces["next"][i], faces["salient_next"][i])):
+        node = foot - di[:, None] * n[i][None]
+        nrm = np.repeat(n[i][None], len(di), axis=0)
+        ds = di.copy()
+        for j, salient, v in ((faces["prev"][i], faces["salient_prev"][i], a[i]),
+                              (faces["next"][i], faces["salient_next"][i], b[i])):
             if j < 0 or not salient:
                 continue
             rel = pos - a[j][None]
@@ -467,12 +474,18 @@ def face_ghosts(faces, dx, depth, window=None, face_ids=None, solids=None):
             covered = (along >= 0) & (along <= faces["length"][j]) & (dj > 0) & (dj <= depth)
             nearer = (dj < di - 1e-9 * dx) | ((np.abs(dj - di) <= 1e-9 * dx) & (j < i))
             keep &= ~(covered & nearer)
-        foot, pos, di, kk, ll = foot[keep], pos[keep], di[keep], kk[keep], ll[keep]
+            # the rest of the overlap is the corner's: point reflection through the vertex
+            corner = covered & ~nearer
+            rv = pos[corner] - v[None]
+            ds[corner] = np.linalg.norm(rv, axis=1)
+            node[corner] = v[None] - rv
+            nrm[corner] = rv / np.maximum(ds[corner], 1e-300)[:, None]
+        foot, pos, kk, ll = foot[keep], pos[keep], kk[keep], ll[keep]
+        node, nrm, ds = node[keep], nrm[keep], ds[keep]
         over = (~inside_any(pos[:, 0], pos[:, 1], solids) if solids
-                else np.zeros(len(di), dtype=bool))
+                else np.zeros(len(ds), dtype=bool))
         for grp, sel in ((i, ~over), (m + i, over)):
-            rows.append(_ghost_rows(pos[sel], (foot - di[:, None] * n[i][None])[sel],
-                                    np.repeat(n[i][None], sel.sum(), axis=0), di[sel],
+            rows.append(_ghost_rows(pos[sel], node[sel], nrm[sel], ds[sel],
                                     np.full(sel.sum(), sp * dx), (foot - eps * n[i][None])[sel],
                                     grp, kk[sel], ll[sel]))
         allow.append([fid[i],

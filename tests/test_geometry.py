@@ -71,7 +71,9 @@ def test_ghosts_of_a_wall_one_support_thick_mirror_into_the_fluid():
     low = gh["z"] < 1.0 - DEPTH  # away from the wall tops, which are wet too
     assert np.all(gh["node_x"][low] > 0.0) and np.all(gh["node_x"][low] < 1.0)
     assert np.all(gh["node_z"] > 0.0)
-    assert np.all(gh["ds"] < DEPTH + 0.5 * DX)
+    # face ghosts within the depth; corner ghosts (point reflections through a vertex) within
+    # the corner square's diagonal
+    assert np.all(gh["ds"] < np.sqrt(2) * DEPTH)
     # the normal points from the node into the solid
     inside = geometry.inside_any(gh["node_x"] + 1e-3 * gh["nx"], gh["node_z"] + 1e-3 * gh["nz"],
                                  solids)
@@ -95,7 +97,8 @@ def test_corner_ghosts_are_point_reflections_and_fill_the_corner_square():
 
 def test_salient_corner_keeps_each_point_once():
     """A block's top corners: the layers of its side and top faces overlap; each point is kept
-    once, by the nearer face."""
+    once, by the nearer face, and mirrored through the vertex (Marrone et al. 2011's point
+    symmetry at convex corners)."""
     block = geometry.rectangle(0.0, 0.3, -0.3, 0.0)
     faces, gh, _ = _ghosts([block], box=(-1.0, 1.0, -1.0))
     pts = np.round(np.stack([gh["x"], gh["z"]], axis=1) / DX, 6)
@@ -104,6 +107,9 @@ def test_salient_corner_keeps_each_point_once():
     near = (gh["z"] > -DEPTH) & (gh["x"] > 0.0) & (gh["x"] < 0.3)
     assert near.sum() == round(0.3 / DX) * 4
     assert faces["salient_next"].sum() >= 2
+    corner = (gh["x"] < DEPTH) & (gh["z"] > -DEPTH)
+    assert np.allclose(gh["node_x"][corner], -gh["x"][corner])
+    assert np.allclose(gh["node_z"][corner], -gh["z"][corner])
 
 
 def test_thin_plate_has_a_full_set_of_layers_on_each_side():
