@@ -49,7 +49,8 @@ text = page.read_text()
 begin, end = "<!-- walls:begin -->", "<!-- walls:end -->"
 table = "\n".join([
     begin,
-    "| case | fluid | t (s) | max abs err (% rho g d) | median abs err (%) | u_max / sqrt(g d) | inside / wall returns | wall s |",
+    "| case | fluid | t (s) | max abs err (% rho g d) | median abs err (%) | u_max / sqrt(g d) "
+    "| inside / wall returns | wall s |",
     "|---|---|---|---|---|---|---|---|",
     *lines,
     "",

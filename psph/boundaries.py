@@ -143,7 +143,7 @@ class Boundaries:
         az[on] -= eps * self.faces["n"][seg[on], 1]
         return ax, az
 
-    def return_to_fluid(self, x, z, u, w, x_start, z_start, polys, U):
+    def return_to_fluid(self, x, z, u, w, x_start, z_start, polys, U, piston_x=0.0):
         """Put a fluid particle that ended a step inside a solid back out of it.
 
         The ghost pressure only repels a particle through the asymmetry of its support, which
@@ -151,7 +151,9 @@ class Boundaries:
         cross its face (measured in the wave flume: 2-4 particles in 7 s, which then fell
         through the empty inside of the paddle and drove dt down 10-fold).  The particle goes
         back along the way it came: from its end position toward its start-of-step position
-        (or, if that was inside too, toward the nearest fluid particle outside every solid),
+        (or, if that was inside too, toward the point dx/4 in front of the nearest wet face,
+        the piston's displaced by ``piston_x``: geometry only, so every rank count puts it
+        back to the same place),
         to the boundary crossing found by bisection, and on past it by the depth it had gone
         in (at least dx/8).  The inward part of its velocity relative to the solid along that
         path is reversed (a specular bounce).  Sending it to the nearest face instead can put
@@ -165,7 +167,8 @@ class Boundaries:
         if len(idx) == 0:
             return None
         first = (float(x[idx[0]]), float(z[idx[0]]))
-        free = np.flatnonzero(which < 0)
+        segs = self.segments.copy()
+        segs[self.n_fixed_faces:, :, 0] += piston_x
         for i in idx:
             p = np.array([x[i], z[i]])
             target = None
@@ -175,10 +178,10 @@ class Boundaries:
                 if geometry.inside_which(q[:1], q[1:], polys)[0] < 0:
                     target, came_from_outside = q, True
             if target is None:
-                if len(free) == 0:
+                if len(segs) == 0:
                     continue
-                j = free[np.argmin((x[free] - p[0]) ** 2 + (z[free] - p[1]) ** 2)]
-                target = np.array([x[j], z[j]])
+                foot, _, seg = geometry.nearest_on_segments(p[:1], p[1:], segs)
+                target = foot[0] - 0.25 * self.dx * self.faces["n"][seg[0]]
             lo, hi = 0.0, 1.0  # fraction along p -> target: inside at lo, outside at hi
             for _ in range(40):
                 mid = 0.5 * (lo + hi)
@@ -192,7 +195,7 @@ class Boundaries:
             n = path / max(length, 1e-300)
             crossing = p + hi * path
             depth = max(hi * length, 0.125 * self.dx)
-            if not came_from_outside:  # stop short of the fluid particle it heads for
+            if not came_from_outside:  # stop short of the point it heads for
                 depth = min(depth, 0.5 * (1.0 - hi) * length)
             back = crossing + depth * n
             x[i], z[i] = back

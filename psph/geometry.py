@@ -16,9 +16,10 @@ described in docs/model.md (section "Solid walls") and docs/architecture.md:
   it, each mirrored through its foot point on the face.  At a re-entrant vertex the wedge
   the two layers leave open is filled (a lattice for a right angle, rings otherwise) with
   ghosts mirrored through the vertex; at a salient vertex the two layers overlap, each point
-  is kept by the nearer face and mirrored through the vertex as well.  A ghost serves exactly one face (or one wedge): a plate
-  thinner than the ghost depth has a full set of layers behind each of its faces, and the
-  visibility rule keeps each side's ghosts away from the other side's fluid.
+  is kept by the nearer face and mirrored through the vertex as well.  A ghost serves
+  exactly one face (or one wedge): a plate thinner than the ghost depth has a full set of
+  layers behind each of its faces, and the visibility rule keeps each side's ghosts away
+  from the other side's fluid.
 * Fluid regions are filled on a lattice of their own, anchored at the region's lower-left
   corner with spacings W/round(W/dx) and H/round(H/dx), so a region drawn against a wall
   starts half a spacing from it whatever the wall's coordinate.
@@ -402,13 +403,13 @@ ANCHOR_EPS = 1e-3
 _GHOST_KEYS = ("x", "z", "node_x", "node_z", "nx", "nz", "ds", "vol", "anchor_x", "anchor_z")
 
 
-def _ghost_rows(pos, node, nrm, ds, vol, anchor, group, k, l):
+def _ghost_rows(pos, node, nrm, ds, vol, anchor, group, k, layer):
     return {"x": pos[:, 0], "z": pos[:, 1], "node_x": node[:, 0], "node_z": node[:, 1],
             "nx": nrm[:, 0], "nz": nrm[:, 1], "ds": ds, "vol": vol,
             "anchor_x": anchor[:, 0], "anchor_z": anchor[:, 1],
             "group": np.full(len(ds), group, dtype=np.int64),
             "id": GHOST_ID_BASE + (np.int64(group) << np.int64(24))
-            + (k.astype(np.int64) << np.int64(8)) + l.astype(np.int64)}
+            + (k.astype(np.int64) << np.int64(8)) + layer.astype(np.int64)}
 
 
 def face_ghosts(faces, dx, depth, window=None, face_ids=None, solids=None):

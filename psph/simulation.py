@@ -107,9 +107,10 @@ def beta_field(scene, x, z, structure_segments, h):
     return np.clip((r - mo) / ramp, 0.0, 1.0)
 
 
-#: Halo width in units of h: 3h pair reach + 6h ghost-to-node mirror + 3h node support + 3h
-#: for the neighbours' renormalised gradients, plus 1h for motion within a step.
-HALO_H = 5 * SUPPORT + 1.0
+#: Halo width in units of h: 3h pair reach + 7.42h ghost-to-node mirror (a corner ghost at
+#: (3.5, 3.5) dx from its vertex: 2 sqrt(2) 3.5 dx) + 3h node support + 3h for the
+#: neighbours' renormalised gradients, plus 1h for motion within a step.
+HALO_H = 5 * SUPPORT + 2.5
 #: Ghosts a rank keeps: within this many h of its slab (3h pair reach + 3h gradient reach + 1h).
 GHOST_H = 2 * SUPPORT + 1.0
 
@@ -297,7 +298,7 @@ class Simulation:
             raise SimulationError(
                 f"ranks: {self.reducer.size} slabs are too many for this flume: an inner slab "
                 f"is {inner.min():.4g} m wide, less than the halo width {self.halo_width:.4g} m "
-                f"(16 h); use at most about {most} ranks at dx = {self.dx}")
+                f"({HALO_H:g} h); use at most about {most} ranks at dx = {self.dx}")
 
     def _build_local(self):
         """This rank's ghosts (its slab widened by GHOST_H h), its cell grid and the grid's
@@ -686,7 +687,7 @@ class Simulation:
             return
         U = self.piston(self.t)[1] if self.piston is not None else 0.0
         back = self.boundaries.return_to_fluid(self.x, self.z, self.u, self.w, x_start, z_start,
-                                               self.solids_now(), U)
+                                               self.solids_now(), U, self.piston_x)
         if back is None:
             return
         count, (xi, zi) = back

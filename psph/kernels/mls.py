@@ -20,8 +20,6 @@ The work is split in two so that a point near a slab face is exact in parallel: 
 sums the moments of its own particles (:func:`mls_moments`), the sums are added across ranks,
 and :func:`mls_solve` turns them into values.  :func:`mls_interpolate` does both in one rank.
 """
-import math
-
 import numpy as np
 from numba import njit, prange
 
