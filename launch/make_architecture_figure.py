@@ -54,7 +54,7 @@ def layers(ax):
         "psph/simulation.py\nSimulation: set-up, RK4 step,\ndt rule, gauges, checks;\nrun_loop()",
         C_LOOP)
     box(ax, 0.05, 0.47, 0.27, 0.15,
-        "psph/geometry.py\nlattice, ghosts,\nmirror nodes\n(NumPy, start-up)", C_SIDE)
+        "psph/geometry.py\n+ boundaries.py: faces,\nghosts per face, visibility\n(NumPy, start-up)", C_SIDE)
     box(ax, 0.37, 0.47, 0.27, 0.15,
         "psph/parallel\ndecomposition (pure),\nhalo + migration,\nReducer (mpi4py)", C_SIDE)
     box(ax, 0.69, 0.47, 0.26, 0.15,
@@ -64,10 +64,11 @@ def layers(ax):
         "kernel.py  truncated Gaussian W, h = 4/3 dx, support 3h\n"
         "neighbours.py  counting-sort cell bins     mls.py  MLS at ghost nodes and gauges\n"
         "walls.py  ghost p, rho, u (eq. 8)           rates.py  continuity, momentum, XSPH\n"
-        "diffusion.py  D_i: MO / AN / HY / GR / FE, renormalised gradient", C_KERN)
+        "diffusion.py  D_i: MO / AN / HY / GR / FE, renormalised gradient\n"
+        "visibility.py  pairs across thin solids", C_KERN)
     box(ax, 0.05, 0.02, 0.90, 0.15,
         "not in the code yet\n"
-        "perforated caissons (thin walls seen from both sides)\n"
+        "perforated caisson scenes (their walls, plates and holes are in place)\n"
         "active absorption at the paddle",
         C_PLAN, dashed=True)
     arrow(ax, (0.30, 0.86), (0.26, 0.81))
