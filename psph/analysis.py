@@ -1,5 +1,6 @@
 """Post-processing of gauge series (NumPy only): damped-oscillation fits and gauges.csv I/O."""
 import csv
+import math
 
 import numpy as np
 
@@ -209,7 +210,7 @@ def _wall_points(cols, prefix):
 
 
 def wall_analysis(run_dir, periods=6, harmonics_m=3):
-    """Dynamic wall pressures of a wave run, in time, frequency and space (MODEL.md sec. 6).
+    """Dynamic wall pressures of a wave run, in time, frequency and space (docs/model.md, Gauges).
 
     The analysis window is the last ``periods`` wave periods of the record (the scenes set
     t_end so that this is the clean standing-wave window).  Returns a dict:
@@ -249,6 +250,38 @@ def wall_analysis(run_dir, periods=6, harmonics_m=3):
         k = int(np.argmax(series[swl]))
         out["profile"] = {"z_d": z_d, "dp": series[:, k], "t": float(t[sel][k])}
     return out
+
+
+def standing_wave_theory(scene):
+    """Depth d, wavenumber k = n pi / L and linear frequency omega = sqrt(g k tanh kd) of the
+    scene's closed-tank standing wave (docs/oracles.md section 3)."""
+    d = scene["water"]["depth"]
+    x0, x1 = scene["initial"]["tank"]
+    k = scene["initial"]["mode"] * math.pi / (x1 - x0)
+    return d, k, math.sqrt(scene["physics"]["g"] * k * math.tanh(k * d))
+
+
+def standing_wave_wall_amplitudes(scene, z, t, dp, omega, gamma):
+    """First-harmonic amplitudes (at t = 0) of the wall gauges at heights ``z`` below the SWL
+    and of the wall force F = int dp dz, over linear theory rho0 g a cosh k(z + d)/cosh kd,
+    projected on the damped cosine (omega, gamma) after the first half period (start-up).
+
+    ``dp``: (n_samples, n_points).  Returns ``(force_ratio, gauge_ratios, z_rel)`` for the
+    points at or below the SWL, z_rel their height above it.
+    """
+    d, k, omega0 = standing_wave_theory(scene)
+    zr = np.asarray(z) - (scene["water"]["bed"] + d)
+    below = zr <= 1e-12
+    a = scene["initial"]["amplitude"]
+    theory = (scene["physics"]["rho0"] * scene["physics"]["g"] * a * np.cosh(k * (zr + d))
+              / math.cosh(k * d))
+    keep = t >= 0.5 * 2 * math.pi / omega0
+    F = np.trapezoid(dp[:, below], zr[below], axis=1)
+    F_th = np.trapezoid(theory[below], zr[below])
+    amp_F = project_damped_cosine(t[keep], F[keep], omega, gamma)["amplitude"] / F_th
+    amp_g = np.array([project_damped_cosine(t[keep], dp[keep, j], omega, gamma)["amplitude"]
+                      for j in np.flatnonzero(below)]) / theory[below]
+    return amp_F, amp_g, zr[below]
 
 
 def record_standing_wave(overrides=()):

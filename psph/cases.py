@@ -26,7 +26,7 @@ def offset_tank(offset, dx=0.025, depth=1.0, width=1.0, kind="hydrostatic", t_en
     x = width + 2 offset dx (so the width is no multiple of dx either).  Gauges: ``right`` on
     the right wall at a quarter of the depth, ``left`` on the left wall at mid-depth,
     ``bottom`` mid-floor.  ``kind = "standing_wave"`` starts the first mode of amplitude
-    ``amplitude`` (ORACLES.md section 3).
+    ``amplitude`` (docs/oracles.md section 3).
     """
     x0 = offset * dx
     z0 = offset * dx
@@ -229,27 +229,14 @@ def standing_wave_at_offset(offset, dx=0.0125):
 
     Returns a dict: ``period_ratio`` (linear theory / fitted, from the centre of mass),
     ``force_ratio`` (first-harmonic amplitude of the wall force int dp dz below the SWL over
-    linear theory, ORACLES.md section 3) and ``wall_s``.
+    linear theory, docs/oracles.md section 3) and ``wall_s``.
     """
-    import numpy as np
-
-    from .analysis import fit_damped_cosine, project_damped_cosine, record_standing_wave
+    from .analysis import (fit_damped_cosine, record_standing_wave, standing_wave_theory,
+                           standing_wave_wall_amplitudes)
 
     sc, sim, t, p, xc, wall = record_standing_wave(standing_wave_offset_overrides(offset, dx))
-    g = sc["physics"]["g"]
-    rho0 = sc["physics"]["rho0"]
-    d = sc["water"]["depth"]
-    x0, x1 = sc["initial"]["tank"]
-    k = sc["initial"]["mode"] * math.pi / (x1 - x0)
-    omega0 = math.sqrt(g * k * math.tanh(k * d))
+    _, _, omega0 = standing_wave_theory(sc)
     fit = fit_damped_cosine(t, xc, omega0)
-    zr = sim.gauges.z - (sc["water"]["bed"] + d)
-    below = zr <= 1e-12
-    a = sc["initial"]["amplitude"]
-    theory = rho0 * g * a * np.cosh(k * (zr + d)) / math.cosh(k * d)
-    keep = t >= 0.5 * 2 * math.pi / omega0
-    F = np.trapezoid(p[:, below], zr[below], axis=1)
-    F_th = np.trapezoid(theory[below], zr[below])
-    amp = project_damped_cosine(t[keep], F[keep], fit["omega"], fit["gamma"])["amplitude"]
-    return {"period_ratio": omega0 / fit["omega"], "force_ratio": amp / F_th, "wall_s": wall,
+    amp, _, _ = standing_wave_wall_amplitudes(sc, sim.gauges.z, t, p, fit["omega"], fit["gamma"])
+    return {"period_ratio": omega0 / fit["omega"], "force_ratio": amp, "wall_s": wall,
             "wall_returns": sim.wall_returns}

@@ -1,4 +1,4 @@
-"""Physics acceptance tests: hydrostatic tank and closed-tank standing wave (ORACLES.md 2, 3).
+"""Physics acceptance tests: hydrostatic tank and closed-tank standing wave (docs/oracles.md 2, 3).
 
 These are real runs (tens of seconds each at the shipped resolutions) and are the CI
 versions of the validation in docs/validation/core.md.
@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from psph import scene as S
-from psph.analysis import fit_damped_cosine, project_damped_cosine, record_standing_wave
+from psph.analysis import (fit_damped_cosine, record_standing_wave, standing_wave_theory,
+                           standing_wave_wall_amplitudes)
 from psph.simulation import Simulation, run_loop
 
 RHO0, G = 1000.0, 9.81
@@ -54,48 +55,24 @@ def standing_wave_run():
     return _standing_wave()
 
 
-def _theory(sc):
-    d = sc["water"]["depth"]
-    x0, x1 = sc["initial"]["tank"]
-    k = sc["initial"]["mode"] * math.pi / (x1 - x0)
-    omega = math.sqrt(G * k * math.tanh(k * d))
-    return d, k, omega
-
-
-def _wall_amplitudes(sc, sim, t, p, omega, gamma):
-    """First-harmonic amplitudes (at t = 0) of the wall gauges below SWL and of the wall
-    force F = int p dz, against linear theory, after the first half period (start-up)."""
-    d, k, omega0 = _theory(sc)
-    zr = sim.gauges.z - (sc["water"]["bed"] + d)
-    below = zr <= 1e-12
-    a = sc["initial"]["amplitude"]
-    theory = RHO0 * G * a * np.cosh(k * (zr + d)) / math.cosh(k * d)
-    keep = t >= 0.5 * 2 * math.pi / omega0
-    F = np.trapezoid(p[:, below], zr[below], axis=1)
-    F_th = np.trapezoid(theory[below], zr[below])
-    amp_F = project_damped_cosine(t[keep], F[keep], omega, gamma)["amplitude"] / F_th
-    amp_g = np.array([project_damped_cosine(t[keep], p[keep, j], omega, gamma)["amplitude"]
-                      for j in np.flatnonzero(below)]) / theory[below]
-    return amp_F, amp_g, zr[below]
-
-
 @pytest.mark.slow
 def test_standing_wave_period_and_wall_pressure(standing_wave_run):
     """Mode 1, kd = pi/2, ka = 0.031, dx = d/40, three periods.
 
     Period within 1 % of linear theory (the nonlinear correction of Tadjbakhsh and Keller is
     (ka)^2 * O(1) = 1e-4 here).  The wall-pressure amplitude, as the wall force per unit width
-    int dp dz, within 3 % of ORACLES.md section 3; single wall gauges carry the
+    int dp dz, within 3 % of docs/oracles.md section 3; single wall gauges carry the
     particle-scale pressure noise and are held to 10 % (measured 2-9 %; docs/validation/core.md
     shows their spread).
     """
     sc, sim, t, p, xc = standing_wave_run
-    d, k, omega0 = _theory(sc)
+    d, k, omega0 = standing_wave_theory(sc)
     fit = fit_damped_cosine(t, xc, omega0)
     assert abs(omega0 / fit["omega"] - 1) < 0.01
     a = sc["initial"]["amplitude"]
     assert fit["amplitude"] == pytest.approx(2 * a / (math.pi ** 2 * d), rel=0.03)
-    amp_F, amp_g, zg = _wall_amplitudes(sc, sim, t, p, fit["omega"], fit["gamma"])
+    amp_F, amp_g, zg = standing_wave_wall_amplitudes(sc, sim.gauges.z, t, p, fit["omega"],
+                                                         fit["gamma"])
     assert abs(amp_F - 1) < 0.03
     # point gauges that stay submerged by more than a kernel support (the SWL gauge is dry
     # half the time and linear theory does not describe it)
@@ -107,13 +84,13 @@ def test_standing_wave_period_and_wall_pressure(standing_wave_run):
 @pytest.mark.slow
 def test_standing_wave_viscous_decay():
     """With alpha = 0.1 the artificial viscosity dominates the damping: the fitted decay rate
-    of x_c matches 2 nu k^2, nu = alpha h c0 / 8 (ORACLES.md section 3), within 30 %.
+    of x_c matches 2 nu k^2, nu = alpha h c0 / 8 (docs/oracles.md section 3), within 30 %.
 
     (At the default alpha = 0.01 the measured rate is about 3x the viscous prediction: the
     density diffusion and the walls add about 0.017 1/s, see docs/validation/core.md.)
     """
     sc, sim, t, p, xc = _standing_wave(["numerics.alpha=0.1"])
-    d, k, omega0 = _theory(sc)
+    d, k, omega0 = standing_wave_theory(sc)
     fit = fit_damped_cosine(t, xc, omega0)
     nu = sc["numerics"]["alpha"] * sim.h * sim.c0 / 8.0
     assert fit["gamma"] == pytest.approx(2 * nu * k * k, rel=0.30)
@@ -130,7 +107,7 @@ def test_standing_wave_decay_rate_rises_with_alpha_as_2_nu_k2():
     rates = []
     for alpha in (0.02, 0.1):
         sc, sim, t, p, xc = _standing_wave([f"numerics.alpha={alpha}", "numerics.dx=0.025"])
-        d, k, omega0 = _theory(sc)
+        d, k, omega0 = standing_wave_theory(sc)
         fit = fit_damped_cosine(t, xc, omega0)
         rates.append((2 * alpha * sim.h * sim.c0 / 8.0 * k * k, fit["gamma"]))
     (v0, g0), (v1, g1) = rates
@@ -144,7 +121,7 @@ def test_more_neighbours_give_the_viscous_decay_and_period_at_alpha_0_01():
     (measured +0.5 %) and the period within 0.2 % (measured -0.05 %; docs/validation/core.md).
     """
     sc, sim, t, p, xc = _standing_wave(["numerics.h_over_dx=2.0", f"numerics.dx={0.5 / 30!r}"])
-    d, k, omega0 = _theory(sc)
+    d, k, omega0 = standing_wave_theory(sc)
     fit = fit_damped_cosine(t, xc, omega0)
     nu = sc["numerics"]["alpha"] * sim.h * sim.c0 / 8.0
     assert sim.h == pytest.approx(2.0 * sc["numerics"]["dx"])
