@@ -1,6 +1,6 @@
 """The simulation loop: builds particles and ghosts from a resolved scene and advances them.
 
-One RK4 step (MODEL.md section 4, eq. 6), with the diffusive term D frozen over the step:
+One RK4 step (docs/model.md, Time integration, eq. 6), with the diffusive term D frozen over the step:
 
     k_s = M(y_s) + D(y^n),  y_2 = y^n + dt/2 k_1,  y_3 = y^n + dt/2 k_2,  y_4 = y^n + dt k_3,
     y^{n+1} = y^n + dt/6 (k_1 + 2 k_2 + 2 k_3 + k_4).
@@ -89,7 +89,7 @@ def wave_warnings(scene):
 
 
 def beta_field(scene, x, z, structure_segments, h):
-    """Per-particle weight beta of the renormalised gradient (MODEL.md section 3).
+    """Per-particle weight beta of the renormalised gradient (docs/model.md, Density diffusion).
 
     MO, GR, FE, none: 0.  AN: 1.  HY: 0 within ``hy_mo_width`` of a structure wall, a linear
     ramp over ``hy_ramp_width``, 1 beyond (defaults 3h each); 1 everywhere without structures.
@@ -419,7 +419,7 @@ class Simulation:
         gravity in the interior, and the pressure at the foot is exactly rho0 g d.  Columns
         of a flat tank have d = water.depth; those of a water column, a slope or the two
         sides of a plate their own.
-        For the standing wave (ORACLES.md section 3) the columns are first stretched to
+        For the standing wave (docs/oracles.md section 3) the columns are first stretched to
         d + eta, eta = a cos k(x - x0), and the linear dynamic pressure
         rho0 g a cosh(k zeta)/cosh(kd) cos k(x - x0) is added (it replaces the head rho0 g eta
         of the raised surface, so p vanishes at the free surface to first order).
@@ -427,20 +427,20 @@ class Simulation:
         kinematic test state (particles cross slab faces both ways); it adds no pressure.
         """
         sc = self.scene
-        d = sc["water"]["depth"]
-        bed = sc["water"]["bed"]
         n = len(self.x)
         r = self.reducer
         self.u = np.zeros(n)
         self.w = np.zeros(n)
         vol = fill["vol"].copy()
         ini = sc["initial"]
-        zeta = self.z - bed
-        p_dyn = np.zeros(n)
-        if ini["type"] != "standing_wave":
+        if ini["type"] == "standing_wave":  # the theory's flat tank of depth water.depth
+            bed = sc["water"]["bed"]
+            d = sc["water"]["depth"]
+        else:
             bed = fill["bottom"]
             d = fill["surface"] - fill["bottom"]
-            zeta = self.z - bed
+        zeta = self.z - bed
+        p_dyn = np.zeros(n)
         if ini["type"] == "standing_wave":
             x0, x1 = ini["tank"] or [r.min(float(self.x.min()) if n else math.inf)
                                      - 0.5 * self.dx,
@@ -571,7 +571,7 @@ class Simulation:
         return vx, vz, ax, az, drho, pim
 
     def _diffusion(self, x, z, rho, s, dt):
-        """The frozen term D_i from the start-of-step state (MODEL.md section 3)."""
+        """The frozen term D_i from the start-of-step state (docs/model.md, Density diffusion)."""
         nf = len(x)
         D = np.zeros(nf)
         if self.mode == kdiff.NONE:
@@ -603,7 +603,7 @@ class Simulation:
     def time_step(self, u, w, ax, az, pim):
         """dt = min(CFL h/(c0 + lambda), 0.25 sqrt(h/|a|max), 0.125 h^2/nu, dt_max) (eq. 10).
 
-        lambda = max_i (|u_i| + h max_j |pi_ij|) (MODEL.md's reading of eq. 10),
+        lambda = max_i (|u_i| + h max_j |pi_ij|) (docs/model.md's reading of eq. 10),
         nu = alpha h c0 / 8 the artificial viscosity's kinematic viscosity.
         """
         lam_local = float(np.max(np.sqrt(u * u + w * w) + self.h * pim)) if len(u) else 0.0
