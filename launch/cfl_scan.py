@@ -1,4 +1,4 @@
-"""Stable CFL range of RK4 with frozen diffusion, by experiment (MODEL.md section 4).
+"""Stable CFL range of RK4 with frozen diffusion, by experiment (docs/model.md, Time integration).
 
 Runs the standing-wave scene at d/dx = 20 for one period at each CFL number and reports
 whether it completed, the max speed at the end and the period-mean wall pressure error:

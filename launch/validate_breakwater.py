@@ -3,7 +3,7 @@
 1. ``vertical_breakwater_small`` (H = 0.02 m) at dx = 2 m/74, 2/111, 2/148 (about d/20,
    d/30, d/40; the wall on a lattice line): first- and second-
    harmonic amplitudes of the wall's dynamic pressure at z/d = 0.79 and 0.93 (below SWL),
-   against second-order standing-wave theory with a = H (ORACLES.md section 4), over the
+   against second-order standing-wave theory with a = H (docs/oracles.md section 4), over the
    analysis window (the last 6 periods, before re-reflected waves return).
 2. ``vertical_breakwater`` (H = 0.1 m) with MO, AN and HY at delta = 0.1: m0hf/m0 along the
    wall, dp series and spectra overlaid (the paper's Figs. 2-4), with run times.

@@ -1,4 +1,4 @@
-"""Hydrostatic tank under each density-diffusion formulation (issue 4, MODEL.md section 3).
+"""Hydrostatic tank under each density-diffusion formulation (issue 4, docs/model.md, Density diffusion).
 
 Runs the shipped ``hydrostatic`` scene (H = 1 m tank) with MO, AN, GR, FE and HY at
 delta = 0.1 to t sqrt(g/H) = 100 and records the potential-energy drift, the particles' rms

@@ -82,5 +82,5 @@ class Gauges:
         return eta
 
     def dynamic(self, p, rho0, g):
-        """dp = p - rho0 g (SWL - z) below the still-water level, p above (MODEL.md sec. 6)."""
+        """dp = p - rho0 g (SWL - z) below the still-water level, p above (docs/model.md, Gauges)."""
         return p - rho0 * g * np.maximum(self.swl - self.z, 0.0)

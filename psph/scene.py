@@ -131,7 +131,7 @@ SCHEMA = {
         "dx": (_num(0.0, lo_open=True), REQUIRED, "m", "initial particle spacing; h = numerics.h_over_dx x dx"),
         # default = psph.kernels.kernel.H_OVER_DX, written out so scenes load without numba
         "h_over_dx": (_num(1.0, 3.0), 4.0 / 3.0, "",
-                      "smoothing length h / dx (MODEL.md: 4/3; 2 cut the standing wave's period error "
+                      "smoothing length h / dx (docs/model.md: 4/3; 2 cut the standing wave's period error "
                       "and excess damping about 5x at d/40, docs/validation/core.md)"),
         "cfl": (_num(0.0, 2.0, lo_open=True), 1.0, "", "Courant number of eq. 10 (RK4 stable to about 1.5, see docs)"),
         "diffusion": (_choice(*DIFFUSIONS), "MO", "", "density-diffusion formulation"),

@@ -1,4 +1,4 @@
-"""Water-wave theory for the numerical flume (ORACLES.md sections 1, 4 and 5). NumPy only.
+"""Water-wave theory for the numerical flume (docs/oracles.md sections 1, 4 and 5). NumPy only.
 
 Conventions: depth h (m), z up with z = 0 at the still-water level, bottom at z = -h;
 k = 2 pi / L, omega = 2 pi / T; a = first-order amplitude; H = wave height.
@@ -186,7 +186,7 @@ class PistonSignal:
     ``order >= 2`` the second harmonic is Madsen's (A2 from ``madsen_second_harmonic``, B2 = 0)
     or, with ``second_order="full"``, the stroke of ``PistonSecondOrder`` that cancels the free
     second harmonic including the evanescent modes; with order 1 both are 0.
-    r(t) = (1 - cos(pi t / t_ramp)) / 2 for t < t_ramp, then 1 (MODEL.md section 4: the ramp
+    r(t) = (1 - cos(pi t / t_ramp)) / 2 for t < t_ramp, then 1 (docs/model.md, Time integration: the ramp
     covers the first period by default).  Position, velocity and acceleration are exact
     derivatives, evaluated at every RK stage time.
     """
@@ -271,7 +271,7 @@ def stokes3_eta(x, t, H, T, h, g=G):
 
 # --------------------------------------------------------------------- standing wave at a wall
 def standing_wall_pressure(z, t, a, T, h, rho=1000.0, g=G):
-    """Second-order dynamic wall pressure p + rho g z of a standing wave (ORACLES.md 4).
+    """Second-order dynamic wall pressure p + rho g z of a standing wave (docs/oracles.md 4).
 
     Returns ``(total, parts)``: parts are the mean, first- and second-harmonic amplitudes
     (each a function of z only): p_dyn = mean + p1 cos wt + p2 cos 2wt.

@@ -1,4 +1,4 @@
-"""Wave theory of psph/waves.py against ORACLES.md sections 1, 4 and 5."""
+"""Wave theory of psph/waves.py against docs/oracles.md sections 1, 4 and 5."""
 import math
 
 import numpy as np
@@ -71,7 +71,7 @@ def test_full_second_order_piston_theory_holds_its_limits(H, T, h):
 
 
 def test_full_second_order_piston_theory_is_madsen_in_shallow_water():
-    """As kh -> 0 the evanescent modes fade and the correction is Madsen's (ORACLES.md 5):
+    """As kh -> 0 the evanescent modes fade and the correction is Madsen's (docs/oracles.md 5):
     within 0.5 % at kh = 0.25 with no cos 2wt part; at kh = 0.75 they differ by a third."""
     th = waves.PistonSecondOrder(0.01, 6.0, 0.54)
     madsen = waves.madsen_second_harmonic(0.01, 6.0, 0.54)
@@ -109,7 +109,7 @@ def test_stokes_waves_reduce_to_linear_for_small_height():
 
 
 def test_standing_wave_second_order_regression_value():
-    """ORACLES.md 4: h = 0.54, T = 0.8, a = 0.02, bottom, t = T/4 -> about +12.4 Pa."""
+    """docs/oracles.md 4: h = 0.54, T = 0.8, a = 0.02, bottom, t = T/4 -> about +12.4 Pa."""
     p, parts = waves.standing_wall_pressure(-0.54, 0.2, 0.02, 0.8, 0.54)
     assert p == pytest.approx(12.4, abs=0.1)
     # deep water: at the bottom the second harmonic is nearly the depth-uniform part

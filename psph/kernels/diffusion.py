@@ -1,7 +1,7 @@
-"""Density-diffusion terms D_i of the continuity equation (MODEL.md section 3, eqs. 9-18).
+"""Density-diffusion terms D_i of the continuity equation (docs/model.md, Density diffusion, eqs. 9-18).
 
 All formulations are evaluated once per RK4 step from the state at its start and frozen over
-the four stages (eq. 6).  The sign follows MODEL.md: psi_ij uses r_ji, which makes the first
+the four stages (eq. 6).  The sign follows docs/model.md: psi_ij uses r_ji, which makes the first
 part a Laplacian and makes the renormalised form vanish on linear density fields.
 
 Formulation codes (see :data:`FORMULATIONS`):

@@ -1,7 +1,7 @@
 """Truncated Gaussian kernel in 2-D.
 
 W(r, h) = C exp(-(r/h)^2) for r < 3h and 0 beyond, with q = r/h (the paper's q = r^2/h is a
-misprint, MODEL.md section 2).  The constant C makes the truncated kernel integrate to one over
+misprint, docs/model.md, Fluid).  The constant C makes the truncated kernel integrate to one over
 its disc of support:
 
     int_0^{3h} exp(-(r/h)^2) 2 pi r dr = pi h^2 (1 - exp(-9))  =>  C = 1 / (pi h^2 (1 - e^-9)).
@@ -15,7 +15,7 @@ from numba import njit
 
 #: Support radius in units of h.
 SUPPORT = 3.0
-#: Smoothing length in units of dx (MODEL.md section 2).
+#: Smoothing length in units of dx (docs/model.md, Fluid).
 H_OVER_DX = 4.0 / 3.0
 
 

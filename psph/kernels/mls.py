@@ -1,6 +1,6 @@
 """First-order moving-least-squares interpolation of fluid values at arbitrary points.
 
-Used for the ghost particles' interpolation nodes (MODEL.md section 5) and for pressure gauges
+Used for the ghost particles' interpolation nodes (docs/model.md, Solid walls) and for pressure gauges
 (section 6).  At a point x0 with fluid neighbours j inside 3h, with P_j = [1, x_j - x0, z_j - z0]:
 
     M = sum_j W_j V_j P_j P_j^T,     f(x0) = e_1^T M^-1 sum_j W_j V_j P_j f_j

@@ -1,4 +1,4 @@
-"""Non-diffusive rates of weakly compressible SPH (MODEL.md section 1, the paper's eqs. 1-4).
+"""Non-diffusive rates of weakly compressible SPH (docs/model.md, Fluid, the paper's eqs. 1-4).
 
 For every fluid particle i (a gather over the sorted sources j = fluid and wall ghosts):
 

@@ -1,4 +1,4 @@
-"""Fixed-ghost wall values from their interpolation nodes (MODEL.md section 5, eq. 8).
+"""Fixed-ghost wall values from their interpolation nodes (docs/model.md, Solid walls, eq. 8).
 
 For a ghost at distance d_s behind the wall, with unit normal n pointing from its node (the
 mirror image, in the fluid) into the solid, and node values (p_N, u_N) from MLS:
