@@ -3,6 +3,7 @@
 Every failure ends with exit status 1 and one line on stderr naming the cause.
 """
 import argparse
+import os
 import shutil
 import sys
 from pathlib import Path
@@ -28,7 +29,8 @@ def _describe(sim, scene, ranks, threads):
 
 def cmd_check(args):
     from .runner import threads_per_rank
-    from .simulation import Simulation, stability_warnings, wave_warnings
+    from .sanity import scene_warnings
+    from .simulation import Simulation
     path, scene = scenes.load(args.scene, args.set or [])
     sim = Simulation(scene)
     threads, _ = threads_per_rank(scene, sim.reducer.size)
@@ -40,7 +42,7 @@ def cmd_check(args):
         for c in scene["structure"]:
             print("  structure          " + describe(c, caisson_layout(
                 c, scene["water"]["bed"], scene["water"]["depth"])))
-        for warning in stability_warnings(scene) + wave_warnings(scene):
+        for warning in scene_warnings(scene):
             print(f"  warning: {warning}")
     return 0
 
@@ -113,9 +115,13 @@ def build_parser():
 
 
 def main(argv=None):
+    """The ``psph`` program; ``argv`` given (tests, scripts): only returns the status."""
     args = build_parser().parse_args(argv)
     try:
-        return args.func(args)
+        code = args.func(args)
+        if argv is None:
+            _end_after_failed_write(code)
+        return code
     except SceneError as exc:
         print(f"psph: scene error: {exc}", file=sys.stderr)
         return 1
@@ -125,6 +131,20 @@ def main(argv=None):
     except KeyboardInterrupt:
         print("psph: interrupted", file=sys.stderr)
         return 130
+
+
+def _end_after_failed_write(code):
+    """A process whose HDF5 writes failed (a full disk) ends here, without the HDF5
+    library's exit clean-up, which would retry the failed writes and crash (segfault)."""
+    from .io.hdf5 import FAILED_WRITE
+    if not FAILED_WRITE["failed"]:
+        return
+    sys.stdout.flush()
+    sys.stderr.flush()
+    from .parallel.reducer import world
+    if world().Get_size() > 1:
+        world().Abort(code or 1)
+    os._exit(code)
 
 
 if __name__ == "__main__":

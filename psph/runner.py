@@ -12,10 +12,11 @@ import numpy as np
 from . import __version__
 from . import scene as scenes
 from .io.hdf5 import CheckpointError, RunFile, choose_driver, read_checkpoint, write_checkpoint
-from .io.output import GaugeWriter, write_json_atomic
+from .io.output import (GaugeWriter, OutputError, SpaceReserve, check_out_dir,
+                        describe_os_error, free_bytes, make_out_dir, write_json_atomic)
 from .parallel.reducer import world
-from .simulation import (Simulation, SimulationError, run_loop, scene_hash, stability_warnings,
-                         wave_warnings)
+from .sanity import EarlyWarning, check_scene, scene_warnings
+from .simulation import Simulation, SimulationError, run_loop, scene_hash
 
 
 def _summary(sim, scene, path, status, wall_s, threads):
@@ -64,62 +65,102 @@ def _fault_hook(rank):
     return on_step
 
 
-def _abort_run(comm, out_dir, exc):
+#: files a run writes through a temporary name; a failed run removes what is left of them
+TEMPORARY = ("summary.json.tmp", "gauges.csv.tmp", "run.xdmf.tmp", "checkpoint.h5.tmp")
+
+
+def _clean_temporary(out_dir):
+    for name in TEMPORARY:
+        try:
+            (Path(out_dir) / name).unlink(missing_ok=True)
+        except OSError:
+            pass
+
+
+def _abort_run(comm, out_dir, exc, progress):
     """A rank hit an unexpected error: say so, record it, and stop every rank.
 
     The other ranks are (or soon will be) blocked in a collective that this rank will never
     join, so waiting for them would hang; MPI_Abort ends the whole job.  This rank writes the
-    failure into summary.json itself (atomically, so the last good file is never truncated).
+    failure into summary.json itself (atomically, so the last good file is never truncated),
+    with the steps done and the gauge samples taken (``progress``, kept by the run loop);
+    gauges.csv is flushed row by row, so the rows up to the fault are in it.
     """
     rank, size = comm.Get_rank(), comm.Get_size()
-    msg = f"rank {rank}: {type(exc).__name__}: {exc}" if size > 1 else f"{type(exc).__name__}: {exc}"
+    text = f"{type(exc).__name__}: {exc}"
+    if isinstance(exc, OSError):
+        text = describe_os_error(getattr(exc, "filename", None) or out_dir, exc)
+    msg = f"rank {rank}: {text}" if size > 1 else text
     print(f"psph: error: {msg}", file=sys.stderr, flush=True)
-    if out_dir is not None:
+    if Path(out_dir).is_dir():
+        if progress.get("reserve") is not None:
+            progress["reserve"].release()
         path = Path(out_dir) / "summary.json"
         try:
             summ = json.loads(path.read_text()) if path.exists() else {}
         except (OSError, ValueError):
             summ = {}
         summ["status"] = f"failed: {msg}"
+        for key in ("steps", "t_end", "gauge_samples"):
+            if progress.get(key) is not None:
+                summ[key] = progress[key]
         try:
             write_json_atomic(path, summ)
         except OSError:
             pass
+        _clean_temporary(out_dir)
     if size > 1:
         comm.Abort(1)
     return 1
 
 
+def _on_rank0(comm, fn, *args):
+    """Run ``fn`` on rank 0; an :class:`OutputError` there is raised on every rank."""
+    err = None
+    result = None
+    if comm.Get_rank() == 0:
+        try:
+            result = fn(*args)
+        except OutputError as exc:
+            err = str(exc)
+    err = comm.bcast(err, root=0)
+    if err:
+        raise OutputError(err)
+    return result
+
+
 def run_scene(name_or_path, out=None, overrides=(), restart=None, comm=None):
     """Run a scene to its end time; returns the process exit status (0 on success).
 
-    Collective.  A :class:`SimulationError` (blow-up, escape) is voted on by all ranks, so
-    they stop together and write the summary; any other exception on one rank aborts the
-    job with that rank's message (:func:`_abort_run`).
+    Collective.  Nothing is written before the scene, the checkpoint to restart from and
+    the output folder have passed their checks.  A :class:`SimulationError` (blow-up,
+    escape) or an :class:`OutputError` (a full disk) is voted on by all ranks, so they stop
+    together and write the summary; any other exception on one rank aborts the job with
+    that rank's message (:func:`_abort_run`).
     """
     comm = comm if comm is not None else world()
     rank, size = comm.Get_rank(), comm.Get_size()
     path, scene = scenes.load(name_or_path, overrides)
     threads, oversubscribed = threads_per_rank(scene, size)
+    out_dir = Path(out or restart or scene["output"]["dir"] or Path("runs") / scene["scene"]["name"])
+    _on_rank0(comm, check_out_dir, out_dir)
     if oversubscribed and rank == 0:
         print(f"psph: warning: {size} ranks x {threads} threads exceed the "
               f"{os.cpu_count()} cores",
               file=sys.stderr)
     threads = min(threads, numba.config.NUMBA_NUM_THREADS)
     numba.set_num_threads(threads)
+    check_scene(scene, size)
     if rank == 0:
-        for warning in stability_warnings(scene) + wave_warnings(scene):
+        for warning in scene_warnings(scene):
             print(f"psph: warning: {warning}", file=sys.stderr)
-    out_dir = Path(out or restart or scene["output"]["dir"] or Path("runs") / scene["scene"]["name"])
-    if rank == 0:
-        out_dir.mkdir(parents=True, exist_ok=True)
-    comm.Barrier()
+    progress = {"steps": None, "t_end": None, "gauge_samples": 0, "reserve": None}
     try:
-        return _run(comm, path, scene, out_dir, threads, restart=restart)
-    except (scenes.SceneError, SimulationError, CheckpointError, KeyboardInterrupt):
-        raise  # the same on every rank (set-up checks, voted blow-ups): a clean exit
+        return _run(comm, path, scene, out_dir, threads, progress, restart=restart)
+    except (scenes.SceneError, SimulationError, CheckpointError, OutputError, KeyboardInterrupt):
+        raise  # the same on every rank (set-up checks, voted failures): a clean exit
     except Exception as exc:  # noqa: BLE001 - any failure must stop every rank
-        return _abort_run(comm, out_dir, exc)
+        return _abort_run(comm, out_dir, exc, progress)
 
 
 class _StopSignal:
@@ -143,7 +184,20 @@ class _StopSignal:
             signal.signal(sig, old)
 
 
-def _run(comm, path, scene, out_dir, threads, restart=None):
+#: bytes per particle of a run.h5 snapshot (SNAPSHOT_FIELDS) and of a checkpoint
+#: (CHECKPOINT_FIELDS), and the slack each write is given for metadata
+SNAPSHOT_BYTES, CHECKPOINT_BYTES, METADATA_BYTES = 76, 64, 64 * 1024
+
+
+def _space_check(out_dir, name, need):
+    """Rank 0: refuse a write that the disk cannot hold (before starting it)."""
+    free = free_bytes(out_dir)
+    if free < need:
+        raise OutputError(f"disk full: {Path(out_dir) / name} needs about {need / 1024:.0f} kB, "
+                          f"{free / 1024:.0f} kB free; stopped before writing it")
+
+
+def _run(comm, path, scene, out_dir, threads, progress, restart=None):
     rank, size = comm.Get_rank(), comm.Get_size()
     t0 = time.perf_counter()
     out = scene["output"]
@@ -152,10 +206,14 @@ def _run(comm, path, scene, out_dir, threads, restart=None):
     if restart is not None:
         restart_state = read_checkpoint(Path(restart) / "checkpoint.h5", comm, scene_hash(scene))
     sim = Simulation(scene, comm=comm, restart=restart_state)
+    # the scene and the checkpoint are good: from here on the run writes files
+    _on_rank0(comm, make_out_dir, out_dir)
+    reserve = _on_rank0(comm, SpaceReserve, out_dir)
+    progress.update(reserve=reserve, steps=sim.step_count, t_end=sim.t)
     driver = choose_driver(out["hdf5_driver"], comm)
     t_resume = sim.t if restart is not None else None
-    writer = (GaugeWriter(out_dir / "gauges.csv", sim.gauges.columns(), resume_before=t_resume)
-              if rank == 0 else None)
+    writer = _on_rank0(comm, GaugeWriter, out_dir / "gauges.csv", sim.gauges.columns(), 1,
+                       t_resume)  # None on the other ranks
     snap_dt = out["snapshot_dt"] or t_end / 20.0
     meta = {"psph_version": __version__, "scene": json.dumps(scene), "rho0": sim.rho0,
             "c0": sim.c0, "dx": sim.dx, "h": sim.h, "ranks": size, "hdf5_driver": driver}
@@ -177,12 +235,17 @@ def _run(comm, path, scene, out_dir, threads, restart=None):
     clock = {"next_snap": (restart_state[0].get("next_snapshot", sim.t) if restart_state
                            else 0.0),
              "next_gauge": restart_state[0].get("next_gauge") if restart_state else None,
-             "last_ckpt": time.perf_counter(), "output_s": 0.0}
+             "last_ckpt": time.perf_counter(), "output_s": 0.0,
+             "ckpt_t": restart_state[0]["t"] if restart_state else None}
+    n_columns = len(sim.gauges.columns()) + 1
 
     def snapshot():
         if runfile is None:
             return
         t1 = time.perf_counter()
+        pending = len(runfile.gauge_t) - runfile.gauge_written
+        _on_rank0(comm, _space_check, out_dir, "run.h5",
+                  SNAPSHOT_BYTES * n_fluid + 8 * n_columns * pending + METADATA_BYTES)
         runfile.write_snapshot(sim.step_count, sim.t, snapshot_fields(sim))
         clock["output_s"] += time.perf_counter() - t1
 
@@ -191,10 +254,16 @@ def _run(comm, path, scene, out_dir, threads, restart=None):
         state, parts = sim.checkpoint_state()
         state["next_snapshot"] = clock["next_snap"]
         state["next_gauge"] = next_gauge if next_gauge is not None else sim.t
+        _on_rank0(comm, _space_check, out_dir, "checkpoint.h5",
+                  CHECKPOINT_BYTES * n_fluid + METADATA_BYTES)
         if writer is not None:
-            writer.fh.flush()
+            writer.flush()
+        if runfile is not None:
+            # run.h5 holds every sample up to the checkpoint: a restart continues it whole
+            runfile.flush_gauges()
         write_checkpoint(out_dir / "checkpoint.h5", comm, driver, state, parts)
         clock["last_ckpt"] = time.perf_counter()
+        clock["ckpt_t"] = sim.t
         clock["output_s"] += time.perf_counter() - t1
 
     def on_gauges(t, p):
@@ -205,6 +274,7 @@ def _run(comm, path, scene, out_dir, threads, restart=None):
             runfile.add_gauges(t, p, dp, eta, u, w)
         if writer is not None:
             writer.write(t, sim.gauges.row(p, dp, u, w, eta))
+        progress["gauge_samples"] += 1
 
     def on_progress(info):
         if rank == 0:
@@ -214,10 +284,12 @@ def _run(comm, path, scene, out_dir, threads, restart=None):
 
     stop = _StopSignal()
     fault = _fault_hook(rank)
+    early = EarlyWarning(sim)
     every_s = out["checkpoint_wall_s"]
     max_steps = scene["time"]["max_steps"]
 
     def on_step(sim_):
+        progress.update(steps=sim_.step_count, t_end=sim_.t)
         if fault is not None:
             fault(sim_)
         if sim_.t >= clock["next_snap"] - 1e-12 * max(t_end, 1.0):
@@ -226,7 +298,11 @@ def _run(comm, path, scene, out_dir, threads, restart=None):
         due = every_s > 0 and time.perf_counter() - clock["last_ckpt"] >= every_s
         if max_steps and sim_.step_count >= max_steps:
             return True  # the same step on every rank
-        votes = sim_.reducer.max_flags([stop.name is not None, due])
+        failed = writer is not None and writer.error is not None
+        votes = sim_.reducer.max_flags([stop.name is not None, due, failed] + early.flags())
+        if votes[2]:
+            raise OutputError(comm.bcast(writer.error if writer is not None else None, root=0))
+        early.report(votes[3:])
         if votes[1] and not votes[0]:
             checkpoint(sim_.next_gauge)
         return bool(votes[0])
@@ -238,9 +314,9 @@ def _run(comm, path, scene, out_dir, threads, restart=None):
     code = 0
     try:
         _, next_gauge = run_loop(sim, t_end, on_gauges=on_gauges,
-                                         on_progress=on_progress,
-                                         progress_s=out["progress_s"], gauge_dt=out["gauge_dt"],
-                                         on_step=on_step, next_gauge=clock["next_gauge"])
+                                 on_progress=on_progress,
+                                 progress_s=out["progress_s"], gauge_dt=out["gauge_dt"],
+                                 on_step=on_step, next_gauge=clock["next_gauge"])
         signame = comm.allgather(stop.name)
         signame = next((s for s in signame if s), None)
         if signame:
@@ -256,6 +332,11 @@ def _run(comm, path, scene, out_dir, threads, restart=None):
                           f"checkpoint.h5 written")
             if runfile is not None and runfile.last_step() != sim.step_count:
                 snapshot()  # the final state, whatever the cadence
+            if writer is not None:
+                writer.flush()
+            failed = comm.bcast(writer.error if writer is not None else None, root=0)
+            if failed:
+                raise OutputError(failed)
             checkpoint(next_gauge)
     except SimulationError as exc:
         status = f"failed: {exc}"
@@ -263,20 +344,37 @@ def _run(comm, path, scene, out_dir, threads, restart=None):
         if rank == 0:
             print(f"psph: run failed: {exc} (last good checkpoint and snapshots kept)",
                   file=sys.stderr)
+    except OutputError as exc:
+        status = f"failed: {exc}"
+        code = 1
+        if rank == 0:
+            kept = (f"checkpoint.h5 of t = {clock['ckpt_t']:.6g} s kept" if clock["ckpt_t"]
+                    is not None else "no checkpoint had been written yet")
+            print(f"psph: run failed: {exc} ({kept})", file=sys.stderr, flush=True)
     finally:
         stop.restore()
     wall = time.perf_counter() - t0
     if writer is not None:
         writer.close()
     if runfile is not None:
-        runfile.close()
+        runfile.close(failing=code != 0)
     summ = _summary(sim, scene, path, status, wall, threads)
     summ["output_s"] = clock["output_s"]
     summ["output_share"] = clock["output_s"] / max(wall, 1e-12)
     summ["hdf5_driver"] = driver
     summ["snapshots"] = len(runfile.snapshots) if runfile is not None else 0
+    summ["gauge_samples"] = progress["gauge_samples"]
+    summ["warnings"] = early.messages
     if rank == 0:
-        write_json_atomic(out_dir / "summary.json", summ)
+        reserve.release()
+        try:
+            write_json_atomic(out_dir / "summary.json", summ)
+        except OSError as exc:
+            print(f"psph: error: summary.json not written: {describe_os_error(out_dir, exc)}",
+                  file=sys.stderr, flush=True)
+            code = code or 1
+        if code:
+            _clean_temporary(out_dir)
         if code == 0:
             print(f"done: {sim.step_count} steps to t = {sim.t:.4f} s in {wall:.1f} s, "
                   f"{summ['particle_steps_per_s']:.3e} particle-steps/s, "

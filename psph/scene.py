@@ -25,10 +25,10 @@ def _num(lo=None, hi=None, lo_open=False, integer=False):
     def check(key, v):
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             raise SceneError(f"{key} = {v!r}: expected a number")
-        if integer and int(v) != v:
-            raise SceneError(f"{key} = {v!r}: expected an integer")
         if not math.isfinite(v):
             raise SceneError(f"{key} = {v!r}: expected a finite number")
+        if integer and int(v) != v:
+            raise SceneError(f"{key} = {v!r}: expected an integer")
         if lo is not None and (v < lo or (lo_open and v == lo)):
             rng = f"{'>' if lo_open else '>='} {lo}"
             raise SceneError(f"{key} = {v!r}: must be {rng}" + (f" and <= {hi}" if hi is not None else ""))
@@ -59,6 +59,19 @@ def _str(key, v):
 _str.doc = "string"
 
 
+def _name(key, v):
+    _str(key, v)
+    if (not v or v.startswith(".") or any(c in v for c in "/\\:")
+            or any(ord(c) < 32 for c in v)):
+        raise SceneError(f"{key} = {v!r}: must be a plain file name (no '/', '\\', ':' or "
+                         f"control characters, not starting with '.'): it names the output "
+                         f"folder runs/<name>")
+    return v
+
+
+_name.doc = "plain file name (it names the output folder runs/<name>)"
+
+
 def _bool(key, v):
     if not isinstance(v, bool):
         raise SceneError(f"{key} = {v!r}: expected true or false")
@@ -72,6 +85,8 @@ def _point(key, v):
     if (not isinstance(v, list) or len(v) != 2
             or not all(isinstance(c, (int, float)) and not isinstance(c, bool) for c in v)):
         raise SceneError(f"{key} = {v!r}: expected [x, z] in metres")
+    if not all(math.isfinite(c) for c in v):
+        raise SceneError(f"{key} = {v!r}: expected finite coordinates (no nan or inf)")
     return [float(v[0]), float(v[1])]
 
 
@@ -92,13 +107,44 @@ def _vertices(key, v):
     if not isinstance(v, list) or len(v) < 3:
         raise SceneError(f"{key} = {v!r}: expected a list of at least 3 [x, z] vertices")
     pts = [_point(f"{key}[{i}]", p) for i, p in enumerate(v)]
+    crossing = _first_crossing(pts)
+    if crossing is not None:
+        i, j = crossing
+        raise SceneError(f"{key}: the polygon intersects itself (edge {i} -> {(i + 1) % len(pts)} "
+                         f"crosses edge {j} -> {(j + 1) % len(pts)}); draw it as one simple "
+                         f"outline or as several solids")
     area = 0.5 * sum(a[0] * b[1] - b[0] * a[1] for a, b in zip(pts, pts[1:] + pts[:1]))
     if abs(area) < 1e-14:
         raise SceneError(f"{key}: the polygon has zero area")
     return pts
 
 
-_vertices.doc = "list of >= 3 [x, z] vertices (m)"
+_vertices.doc = "list of >= 3 [x, z] vertices (m), a simple (not self-intersecting) outline"
+
+
+def _first_crossing(pts):
+    """The first pair of non-adjacent edges (i, j) of a closed polygon that touch or cross,
+    or None for a simple polygon (O(n^2): scene polygons have few vertices)."""
+    n = len(pts)
+
+    def orient(a, b, c):
+        v = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+        return (v > 0) - (v < 0)
+
+    def on(a, b, c):  # c on segment a-b, given collinear
+        return min(a[0], b[0]) <= c[0] <= max(a[0], b[0]) and min(a[1], b[1]) <= c[1] <= max(a[1], b[1])
+
+    for i in range(n):
+        a, b = pts[i], pts[(i + 1) % n]
+        for j in range(i + 1, n):
+            if j == i + 1 or (i == 0 and j == n - 1):
+                continue  # adjacent edges share a vertex
+            c, d = pts[j], pts[(j + 1) % n]
+            o1, o2, o3, o4 = orient(a, b, c), orient(a, b, d), orient(c, d, a), orient(c, d, b)
+            if (o1 != o2 and o3 != o4) or (o1 == 0 and on(a, b, c)) or (o2 == 0 and on(a, b, d)) \
+                    or (o3 == 0 and on(c, d, a)) or (o4 == 0 and on(c, d, b)):
+                return i, j
+    return None
 
 def _faces(key, v):
     if not isinstance(v, list) or not all(isinstance(c, (int, float)) and not isinstance(c, bool)
@@ -128,7 +174,7 @@ REQUIRED = object()
 #: section -> key -> (checker, default, unit, description).  ``None`` default = optional/auto.
 SCHEMA = {
     "scene": {
-        "name": (_str, "unnamed", "", "short name of the case"),
+        "name": (_name, "unnamed", "", "short name of the case"),
         "description": (_str, "", "", "what the scene models and where its numbers come from"),
     },
     "time": {
@@ -413,7 +459,7 @@ def apply_overrides(raw, overrides):
     """Apply ``--set section.key=value`` overrides to a parsed (unresolved) scene.
 
     ``value`` is read as a TOML value (``0.01``, ``"AN"``, ``[0, 1]``); a bare word is a string.
-    Tables in arrays are addressed as ``gauge.0.x``.
+    Tables in arrays are addressed as ``gauge.0.x`` (index from 0, as it stands in the file).
     """
     raw = copy.deepcopy(raw)
     for item in overrides:
@@ -421,26 +467,70 @@ def apply_overrides(raw, overrides):
             raise SceneError(f"--set {item!r}: expected section.key=value")
         path, text = item.split("=", 1)
         parts = path.strip().split(".")
-        if len(parts) < 2:
+        if len(parts) < 2 or not all(parts):
             raise SceneError(f"--set {item!r}: expected section.key=value")
         node = raw
-        for part in parts[:-1]:
+        where = []
+        for depth, part in enumerate(parts[:-1]):
             if isinstance(node, list):
-                try:
-                    node = node[int(part)]
-                except (ValueError, IndexError):
-                    raise SceneError(f"--set {path}: no entry {part!r}") from None
+                node = node[_index(path, where, part, node)]
+            elif isinstance(node, dict):
+                if depth == 0 and part in TABLES:
+                    node = node.setdefault(part, [])
+                else:
+                    node = node.setdefault(part, {})
             else:
-                node = node.setdefault(part, {})
-        node[parts[-1]] = _parse_value(text.strip())
+                raise SceneError(f"--set {path}: {'.'.join(where)} is a value ({node!r}), "
+                                 f"not a table with keys")
+            where.append(part)
+        key = parts[-1]
+        value = _parse_value(text.strip())
+        if isinstance(node, list):
+            i = _index(path, where, key, node)
+            if not isinstance(value, dict):
+                raise SceneError(f"--set {path}: {'.'.join(where)}[{i}] is a table; set one "
+                                 f"of its keys ({'.'.join(where)}.{i}.KEY=VALUE)")
+            node[i] = value
+        elif isinstance(node, dict):
+            node[key] = value
+        else:
+            raise SceneError(f"--set {path}: {'.'.join(where)} is a value ({node!r}), "
+                             f"not a table with keys")
     return raw
+
+
+def _index(path, where, part, node):
+    """Index ``part`` of the array of tables at ``where`` (0 <= index < length)."""
+    name = ".".join(where)
+    try:
+        i = int(part)
+    except ValueError:
+        raise SceneError(f"--set {path}: [[{name}]] is an array of tables; expected an index "
+                         f"0..{len(node) - 1}, got {part!r}") from None
+    if not node:
+        raise SceneError(f"--set {path}: the scene has no [[{name}]] entry to set")
+    if not 0 <= i < len(node):
+        raise SceneError(f"--set {path}: [[{name}]] has {len(node)} entr"
+                         f"{'y' if len(node) == 1 else 'ies'}; the index must be in "
+                         f"0..{len(node) - 1}, got {i}")
+    return i
 
 
 def load(name_or_path, overrides=()):
     """Read, override and resolve a scene. Returns ``(path, resolved)``."""
     path = scene_path(name_or_path)
+    if Path(path).is_dir():
+        raise SceneError(f"scene {str(name_or_path)!r}: is a directory; expected a TOML scene file "
+                         f"or a shipped scene name")
     try:
-        raw = tomllib.loads(Path(path).read_text())
+        text = Path(path).read_bytes().decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise SceneError(f"{path}: not a text (UTF-8) file, byte {exc.start} is "
+                         f"{exc.object[exc.start:exc.start + 1]!r}; expected a TOML scene") from None
+    except OSError as exc:
+        raise SceneError(f"{path}: cannot be read ({exc.strerror})") from None
+    try:
+        raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise SceneError(f"{path}: not valid TOML: {exc}") from None
     raw = apply_overrides(raw, overrides)

@@ -15,7 +15,7 @@ import time
 
 import numpy as np
 
-from . import geometry, structures
+from . import geometry
 from .boundaries import Boundaries, scene_polygons
 from .gauges import Gauges
 from .kernels import diffusion as kdiff
@@ -28,7 +28,8 @@ from .parallel.decomposition import balanced_cuts, imbalance, slab_bounds, unifo
 from .parallel.halo import SlabNeighbours
 from .parallel.reducer import Reducer, world
 from .structures import fluid_entries, solid_entries
-from .waves import PistonSignal, validity_warnings
+from .sanity import check_scene
+from .waves import PistonSignal
 
 
 class SimulationError(RuntimeError):
@@ -65,30 +66,6 @@ def scene_hash(scene):
             core[section] = {k: v for k, v in core[section].items() if k != key}
     text = json.dumps(core, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
-
-
-def stability_warnings(scene):
-    """Warnings about a scene that will run but may not behave (printed by run and check)."""
-    num = scene["numerics"]
-    out = []
-    if num["diffusion"] in ("AN", "HY"):
-        lo, hi = kdiff.delta_an_range(num["alpha"])
-        if not lo < num["delta"] < hi:
-            out.append(f"numerics.delta = {num['delta']} is outside the stable range of delta_AN "
-                       f"for alpha = {num['alpha']} (eq. 17: {lo:.3g} < delta < {hi:.3g})")
-    for c in scene["structure"]:
-        out += structures.hole_count_check(c, num["dx"])
-    return out
-
-
-def wave_warnings(scene):
-    """Validity of the wavemaker's target wave (Miche steepness, Ursell number)."""
-    wm = scene["wavemaker"]
-    if wm["type"] == "none":
-        return []
-    return [f"wavemaker: {w}" for w in validity_warnings(
-        wm["height"], wm["period"], scene["water"]["depth"], max(wm["order"], wm["theory"]),
-        scene["physics"]["g"])]
 
 
 def beta_field(scene, x, z, structure_segments, h):
@@ -145,6 +122,7 @@ class Simulation:
         order, so the continuation is bitwise that of an uninterrupted run)."""
         self.scene = scene
         self.comm = comm if comm is not None else world()
+        check_scene(scene, self.comm.Get_size())  # before anything is allocated
         self.reducer = Reducer(self.comm)
         num = scene["numerics"]
         phys = scene["physics"]
@@ -198,6 +176,7 @@ class Simulation:
         self.steps_at_start = 0  # steps already taken when this process began (restart)
         self.pair_count = 0
         self.wall_returns = 0  # fluid particles put back out of a solid (this rank)
+        self.last_return = None  # (x, z) of the latest of them
         self.escaped = 0  # fluid particles removed beyond the flume's box (this rank)
         self.rebalances = 0
         if restart is None:
@@ -701,6 +680,7 @@ class Simulation:
         if back is None:
             return
         count, (xi, zi) = back
+        self.last_return = (xi, zi)
         if self.wall_returns == 0:  # the first one is reported where it happened
             print(f"psph: note: rank {self.reducer.rank}: a fluid particle ended step "
                   f"{self.step_count} (t = {self.t:.6g} s) inside a solid at (x, z) = "

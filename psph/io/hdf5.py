@@ -11,15 +11,54 @@ Two drivers give the same file layout (docs/output.md):
 ``gather`` otherwise (a one-rank run gains nothing from MPI-IO).  The choice is a matter of
 I/O only: the layout, and therefore every reader, is the same.
 """
+import hashlib
 import json
 import os
+import sys
 from pathlib import Path
 
 import h5py
 import numpy as np
 
+from .output import OutputError, describe_os_error
+
 #: Version of the run.h5 / checkpoint.h5 layout (an attribute of both files).
 LAYOUT_VERSION = 1
+
+#: Set once an HDF5 write of this process has failed (a full disk).  The HDF5 library then
+#: holds unwritable cached metadata that it would flush again, and crash on, at interpreter
+#: exit; :func:`psph.cli.main` ends such a process without that clean-up (docs/reliability.md).
+FAILED_WRITE = {"failed": False}
+#: files whose writes failed: kept open, never closed (closing one again crashes HDF5 1.10
+#: in H5F__close_cb); the process ends without HDF5's clean-up (:data:`FAILED_WRITE`)
+_ABANDONED = []
+
+
+def _abandon(f):
+    if f is not None:
+        _ABANDONED.append(f)
+
+
+def _quiet_unraisable(hook_args, default=sys.unraisablehook):
+    """A failed write makes h5py's object finalisers raise the same error again (printed as
+    tracebacks); those are dropped, anything else goes to the default hook."""
+    exc = hook_args.exc_value
+    if isinstance(exc, RuntimeError) and "file write failed" in str(exc):
+        FAILED_WRITE["failed"] = True
+        return
+    default(hook_args)
+
+
+def _quiet_excepthook(kind, value, tb, default=sys.excepthook):
+    """The same finalisers print a full traceback through sys.excepthook first: dropped."""
+    if isinstance(value, RuntimeError) and "file write failed" in str(value):
+        FAILED_WRITE["failed"] = True
+        return
+    default(kind, value, tb)
+
+
+sys.unraisablehook = _quiet_unraisable
+sys.excepthook = _quiet_excepthook
 
 
 def has_mpio():
@@ -51,12 +90,40 @@ class _Rows:
         self.comm = comm
         self.driver = driver
         self.compression = None if compression == "none" else compression
+        #: gather: the first failed write of rank 0 (a full disk), kept so that rank 0 goes
+        #: on joining the gathers of the other ranks; :meth:`vote` then stops them all.
+        #: mpio: a failed collective write raises at once (the run aborts every rank).
+        self.error = None
+        self.path = None
+
+    def op(self, fn, *args, **kw):
+        """Run one file operation of this rank; under gather an OSError is kept in
+        :attr:`error` and later operations are skipped (returns None)."""
+        if self.driver == "mpio":
+            return fn(*args, **kw)
+        if self.error is not None:
+            return None
+        try:
+            return fn(*args, **kw)
+        except (OSError, RuntimeError) as exc:  # h5py raises both for a failed write
+            self.error = describe_os_error(self.path, exc)
+            FAILED_WRITE["failed"] = True
+            return None
+
+    def vote(self):
+        """Collective: raise :class:`OutputError` on every rank if rank 0 failed a write."""
+        if self.driver == "mpio":
+            return
+        err = self.comm.bcast(self.error, root=0)
+        if err:
+            raise OutputError(err)
 
     def open(self, path, mode="w"):
         """Open ``path`` (collective for mpio; rank 0 only for gather, None elsewhere)."""
+        self.path = path
         if self.driver == "mpio":
             return h5py.File(path, mode, driver="mpio", comm=self.comm)
-        return h5py.File(path, mode) if self.comm.Get_rank() == 0 else None
+        return self.op(h5py.File, path, mode) if self.comm.Get_rank() == 0 else None
 
     def write(self, group, name, local, offset, total):
         """Create dataset ``name`` of ``total`` rows in ``group`` and fill it by rank."""
@@ -73,7 +140,7 @@ class _Rows:
         if group is None:
             return None
         data = np.concatenate(parts) if parts else local
-        return group.create_dataset(name, data=data.reshape(shape), **kw)
+        return self.op(group.create_dataset, name, data=data.reshape(shape), **kw)
 
 
 def _collective_write(dset, offset, local):
@@ -161,19 +228,23 @@ class RunFile:
             return
         self.f = self.rows.open(self.path, "w")
         if self.f is not None:
-            self.f.attrs["layout_version"] = LAYOUT_VERSION
-            for k, v in meta.items():
-                self.f.attrs[k] = v
-            self.f.attrs["units"] = json.dumps({k: u for k, (u, _) in SNAPSHOT_FIELDS.items()})
-            self.f.create_group("snapshots")
-            g = self.f.create_group("gauges")
-            g.create_dataset("t", shape=(0,), maxshape=(None,), dtype="f8", chunks=(1024,))
-            for q, n in self.widths.items():
-                g.create_dataset(q, shape=(0, n), maxshape=(None, None), dtype="f8",
-                                 chunks=(256, max(n, 1)))
-            g.attrs["names"] = json.dumps(self.gauge_names)
-            g.attrs["wave_names"] = json.dumps(self.wave_names)
-            g.attrs["velocity_names"] = json.dumps(self.velocity_names)
+            self.rows.op(self._create, meta)
+        self.rows.vote()
+
+    def _create(self, meta):
+        self.f.attrs["layout_version"] = LAYOUT_VERSION
+        for k, v in meta.items():
+            self.f.attrs[k] = v
+        self.f.attrs["units"] = json.dumps({k: u for k, (u, _) in SNAPSHOT_FIELDS.items()})
+        self.f.create_group("snapshots")
+        g = self.f.create_group("gauges")
+        g.create_dataset("t", shape=(0,), maxshape=(None,), dtype="f8", chunks=(1024,))
+        for q, n in self.widths.items():
+            g.create_dataset(q, shape=(0, n), maxshape=(None, None), dtype="f8",
+                             chunks=(256, max(n, 1)))
+        g.attrs["names"] = json.dumps(self.gauge_names)
+        g.attrs["wave_names"] = json.dumps(self.wave_names)
+        g.attrs["velocity_names"] = json.dumps(self.velocity_names)
 
     def _reopen(self, t_resume):
         # rank 0 reads what survives; everyone then applies the same (collective) edits
@@ -190,18 +261,22 @@ class RunFile:
         kept, drop, n_gauge, self.topology_n = self.comm.bcast(keep, root=0)
         self.f = self.rows.open(self.path, "a")
         if self.f is not None:
-            for name in drop:
-                del self.f[f"snapshots/{name}"]
-            g = self.f["gauges"]
-            g["t"].resize((n_gauge,))
-            for q, n in self.widths.items():
-                if q not in g:  # a file written before the quantity existed
-                    g.create_dataset(q, shape=(n_gauge, n), maxshape=(None, None), dtype="f8",
-                                     chunks=(256, max(n, 1)), fillvalue=np.nan)
-                g[q].resize((n_gauge, n))
+            self.rows.op(self._truncate, drop, n_gauge)
+        self.rows.vote()
         self.snapshots = kept
         # earlier samples stay in the file; the buffer indexes only new ones
         self.gauge_offset = n_gauge
+
+    def _truncate(self, drop, n_gauge):
+        for name in drop:
+            del self.f[f"snapshots/{name}"]
+        g = self.f["gauges"]
+        g["t"].resize((n_gauge,))
+        for q, n in self.widths.items():
+            if q not in g:  # a file written before the quantity existed
+                g.create_dataset(q, shape=(n_gauge, n), maxshape=(None, None), dtype="f8",
+                                 chunks=(256, max(n, 1)), fillvalue=np.nan)
+            g[q].resize((n_gauge, n))
 
     def last_step(self):
         """Step of the latest snapshot (None before the first)."""
@@ -218,8 +293,11 @@ class RunFile:
         if self.f is None or new <= 0:
             self.gauge_written = len(self.gauge_t)
             return
+        self.rows.op(self._append_gauges, self.gauge_written, len(self.gauge_t))
+        self.gauge_written = len(self.gauge_t)
+
+    def _append_gauges(self, a, b):
         g = self.f["gauges"]
-        a, b = self.gauge_written, len(self.gauge_t)
         o = self.gauge_offset
         # resize is collective under mpio; every rank has the same samples
         g["t"].resize((o + b,))
@@ -230,42 +308,66 @@ class RunFile:
             for q, n in self.widths.items():
                 if n:
                     g[q][o + a:o + b] = np.vstack(self.gauge_rows[q][a:b])
-        self.gauge_written = b
+
+    def flush_gauges(self):
+        """Write the buffered gauge samples and flush the file (collective): a checkpoint
+        calls it, so a restart finds every sample taken before the checkpoint."""
+        self._flush_gauges()
+        if self.f is not None:
+            self.rows.op(self.f.flush)
+        self.rows.vote()
 
     def write_snapshot(self, step, t, fields):
         """Write one snapshot of this rank's particles (collective).
 
-        ``fields`` maps every name of :data:`SNAPSHOT_FIELDS` to this rank's rows.
+        ``fields`` maps every name of :data:`SNAPSHOT_FIELDS` to this rank's rows.  A failed
+        write (a full disk) raises :class:`OutputError` on every rank.
         """
         n_local = len(fields["id"])
         total, offset, _ = _layout(self.comm, n_local)
         name = f"{len(self.snapshots):06d}"
+        op = self.rows.op
         if not self.topology_n:
             # polyvertex connectivity 0..N-1, shared by every snapshot (N only ever falls)
-            self.rows.write(self.f.require_group("topology") if self.f is not None else None,
+            self.rows.write(op(self.f.require_group, "topology") if self.f is not None else None,
                             "vertices", np.arange(offset, offset + n_local, dtype=np.int64),
                             offset, total)
             self.topology_n = total
-        grp = self.f.create_group(f"snapshots/{name}") if self.f is not None else None
+        grp = op(self.f.create_group, f"snapshots/{name}") if self.f is not None else None
         if grp is not None:
-            grp.attrs["t"] = t
-            grp.attrs["step"] = step
+            op(grp.attrs.__setitem__, "t", t)
+            op(grp.attrs.__setitem__, "step", step)
         for key in SNAPSHOT_FIELDS:
             dset = self.rows.write(grp, key, fields[key], offset, total)
             if dset is not None:
-                dset.attrs["unit"] = SNAPSHOT_FIELDS[key][0]
+                op(dset.attrs.__setitem__, "unit", SNAPSHOT_FIELDS[key][0])
         self._flush_gauges()
         if self.f is not None:
-            self.f.flush()
+            op(self.f.flush)
+        self.rows.vote()
         self.snapshots.append((name, t, step, total))
         if self.comm.Get_rank() == 0:
-            write_xdmf(self.path.with_suffix(".xdmf"), self.path.name, self.snapshots,
-                       self.topology_n)
+            self.rows.path = self.path.with_suffix(".xdmf")
+            op(write_xdmf, self.path.with_suffix(".xdmf"), self.path.name, self.snapshots,
+               self.topology_n)
+            self.rows.path = self.path
+        self.rows.vote()
 
-    def close(self):
-        self._flush_gauges()
+    def close(self, failing=False):
+        """Write what is buffered and close (collective).  ``failing``: the run is stopping
+        for an error already reported, so a failure here (a full disk) is ignored."""
+        if self.rows.error is None:
+            self._flush_gauges()
         if self.f is not None:
-            self.f.close()
+            if self.rows.error is not None:
+                _abandon(self.f)
+            else:
+                try:
+                    self.f.close()
+                except (OSError, RuntimeError):
+                    _abandon(self.f)
+                    if not failing:
+                        raise
             self.f = None
 
 
@@ -308,8 +410,12 @@ def write_xdmf(path, h5_name, snapshots, topology_n=None):
         lines.append("      </Grid>")
     lines += ["    </Grid>", "  </Domain>", "</Xdmf>", ""]
     tmp = Path(str(path) + ".tmp")
-    tmp.write_text("\n".join(lines))
-    os.replace(tmp, path)
+    try:
+        tmp.write_text("\n".join(lines))
+        os.replace(tmp, path)
+    except OSError:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def _vertices_item(h5_name, n, topology_n):
@@ -332,45 +438,114 @@ class CheckpointError(RuntimeError):
     """A checkpoint that cannot be used (damaged, or from another scene)."""
 
 
+def _digest(array):
+    """Checksum of an array's bytes (BLAKE2b, 16 bytes, hex)."""
+    return hashlib.blake2b(np.ascontiguousarray(array).tobytes(), digest_size=16).hexdigest()
+
+
+def _plain(value):
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def _state_digest(attrs):
+    """Checksum of a checkpoint's scalar state (every attribute but the checksums and the
+    ``complete`` mark), from values as HDF5 returns them, so writer and reader agree."""
+    core = {k: _plain(v) for k, v in attrs.items()
+            if k != "complete" and not k.startswith("checksum")}
+    return hashlib.blake2b(json.dumps(core, sort_keys=True).encode(),
+                           digest_size=16).hexdigest()
+
+
 def write_checkpoint(path, comm, driver, state, particles):
     """Write ``checkpoint.h5`` atomically: a temporary file, then a rename by rank 0.
 
     ``state`` holds the scalars (t, step, ...), ``cuts``, and ``scene_hash``; ``particles``
     this rank's arrays of :data:`CHECKPOINT_FIELDS`, written in rank order with their
     per-rank counts so the same rank count reads back exactly its own rows in their order.
-    Killing the run during the write leaves the previous checkpoint untouched; the new one
-    only replaces it once complete (``complete`` is the last attribute written).
+    Each dataset carries the checksums of its per-rank blocks (``checksum:<name>``, JSON
+    list in rank order) and the scalars one of their own (``checksum:state``), verified by
+    :func:`read_checkpoint`.  Killing the run during the write, or a failed write (a full
+    disk, :class:`OutputError` on every rank), leaves the previous checkpoint untouched; the
+    new one only replaces it once complete (``complete`` is the last attribute written).
     """
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
     rows = _Rows(comm, driver, "none")
     n_local = len(particles["id"])
     total, offset, counts = _layout(comm, n_local)
+    digests = {key: comm.allgather(_digest(particles[key])) for key in CHECKPOINT_FIELDS}
     f = rows.open(tmp, "w")
-    if f is not None:
+
+    def head():
         f.attrs["layout_version"] = LAYOUT_VERSION
         for k, v in state.items():
             f.attrs[k] = v
         f.attrs["rank_counts"] = np.asarray(counts, dtype=np.int64)
+        for key, d in digests.items():
+            f.attrs[f"checksum:{key}"] = json.dumps(d)
+
+    if f is not None:
+        rows.op(head)
     for key in CHECKPOINT_FIELDS:
         rows.write(f, key, particles[key], offset, total)
-    if f is not None:
+
+    def tail():
+        # the state's checksum over the attributes as stored (read back, not as passed)
+        f.attrs["checksum:state"] = _state_digest(dict(f.attrs))
         f.attrs["complete"] = 1
         f.close()
+
+    if f is not None:
+        rows.op(tail)
+    try:
+        rows.vote()
+    except OutputError:
+        if comm.Get_rank() == 0:
+            _abandon(f)
+            tmp.unlink(missing_ok=True)
+        raise
     comm.Barrier()
     if comm.Get_rank() == 0:
         os.replace(tmp, path)
     comm.Barrier()
 
 
+def _verify(path, f, arrays, state):
+    """Refuse a checkpoint whose checksums do not match its data (CheckpointError naming the
+    dataset); a checkpoint written before checksums existed passes with a note."""
+    if "checksum:state" not in f.attrs:
+        return "no checksums (written by an older psph): not verified"
+    if _state_digest(dict(f.attrs)) != f.attrs["checksum:state"]:
+        raise CheckpointError("its state attributes (t, step, cuts, ...) fail their checksum: "
+                              "the file is damaged")
+    counts = [int(c) for c in state["rank_counts"]]
+    edges = np.concatenate([[0], np.cumsum(counts)])
+    for key in CHECKPOINT_FIELDS:
+        want = json.loads(f.attrs[f"checksum:{key}"])
+        data = arrays[key]
+        if len(want) != len(counts) or edges[-1] != len(data):
+            raise CheckpointError(f"dataset {key!r} has {len(data)} rows, its checksums "
+                                  f"describe {int(edges[-1])}: the file is damaged")
+        for r, (a, b) in enumerate(zip(edges[:-1], edges[1:])):
+            if _digest(data[a:b]) != want[r]:
+                raise CheckpointError(f"dataset {key!r} fails its checksum (rows {a}..{b - 1}, "
+                                      f"written by rank {r}): the file is damaged")
+    return None
+
+
 def read_checkpoint(path, comm, scene_hash):
     """Read a checkpoint on every rank; refuse a damaged or mismatched one.
 
     Returns ``(state, arrays)`` with the whole particle arrays (each rank then keeps its
-    slab) and the attributes as a dict.
+    slab) and the attributes as a dict.  Nothing is written, so a refused restart leaves
+    the run folder as it was.
     """
     path = Path(path)
-    err = None
+    err = note = None
     state = arrays = None
     if comm.Get_rank() == 0:
         try:
@@ -381,8 +556,9 @@ def read_checkpoint(path, comm, scene_hash):
                     raise CheckpointError(f"layout version {f.attrs.get('layout_version')} "
                                           f"!= {LAYOUT_VERSION}")
                 state = {k: (v.tolist() if isinstance(v, np.ndarray) else v)
-                         for k, v in f.attrs.items()}
+                         for k, v in f.attrs.items() if not k.startswith("checksum")}
                 arrays = {k: f[k][...] for k in CHECKPOINT_FIELDS}
+                note = _verify(path, f, arrays, state)
             if state.get("scene_hash") != scene_hash:
                 raise CheckpointError(
                     f"it belongs to another scene (hash {state.get('scene_hash')!r}, this "
@@ -391,9 +567,11 @@ def read_checkpoint(path, comm, scene_hash):
         except FileNotFoundError:
             err = f"restart: no checkpoint at {path}"
         except CheckpointError as exc:
-            err = f"restart: checkpoint {path} refused: {exc}"
-        except (OSError, KeyError, ValueError) as exc:
+            err = f"restart: checkpoint {path} refused: {exc}; nothing was written"
+        except (OSError, KeyError, ValueError, TypeError) as exc:
             err = f"restart: checkpoint {path} is damaged or not a psph checkpoint ({exc})"
+        if note and not err:
+            print(f"psph: note: checkpoint {path}: {note}", flush=True)
     err = comm.bcast(err, root=0)
     if err:
         raise CheckpointError(err)

@@ -1,7 +1,68 @@
 """Run files written by rank 0: ``summary.json`` (atomic) and ``gauges.csv`` (streamed)."""
+import errno
 import json
 import os
+import shutil
 from pathlib import Path
+
+
+class OutputError(RuntimeError):
+    """An output file or folder that cannot be written (not a folder, no permission, disk
+    full); the message names the path and, for a full disk, the free space."""
+
+
+def check_out_dir(out_dir):
+    """Refuse an output folder that cannot be used, before anything is written.
+
+    ``out_dir`` must be a folder or not exist yet, in which case its first existing ancestor
+    must be a writable folder.  Raises :class:`OutputError` naming the path.
+    """
+    path = Path(out_dir)
+    if path.exists():
+        if not path.is_dir():
+            raise OutputError(f"output folder {str(path)!r}: is a file, not a folder")
+        if not os.access(path, os.W_OK | os.X_OK):
+            raise OutputError(f"output folder {str(path)!r}: not writable")
+        return
+    parent = path.absolute().parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise OutputError(f"output folder {str(path)!r}: cannot be created, {str(parent)!r} "
+                          f"is a file")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise OutputError(f"output folder {str(path)!r}: cannot be created in {str(parent)!r} "
+                          f"(not writable)")
+
+
+def make_out_dir(out_dir):
+    """Create the output folder (rank 0); an OSError becomes an :class:`OutputError`."""
+    try:
+        Path(out_dir).mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"output folder {str(out_dir)!r}: cannot be created "
+                          f"({exc.strerror})") from None
+
+
+def free_bytes(path):
+    """Free bytes on the file system holding ``path`` (its nearest existing ancestor)."""
+    p = Path(path).absolute()
+    while not p.exists():
+        p = p.parent
+    return shutil.disk_usage(p).free
+
+
+def describe_os_error(path, exc):
+    """One line for an OSError writing ``path``; a full disk says how much is free."""
+    if (getattr(exc, "errno", None) in (errno.ENOSPC, errno.EDQUOT, errno.EFBIG)
+            or "No space left" in str(exc) or "errno = 28" in str(exc)):
+        try:
+            free = f"{free_bytes(path) / 1024:.0f} kB free"
+        except OSError:
+            free = "free space unknown"
+        return f"disk full writing {path} ({free})"
+    reason = getattr(exc, "strerror", None) or str(exc)
+    return f"cannot write {path} ({reason})"
 
 
 def write_json_atomic(path, data):
@@ -16,36 +77,103 @@ def write_json_atomic(path, data):
     os.replace(tmp, path)
 
 
-class GaugeWriter:
-    """Appends one row per sample to gauges.csv, flushing every ``flush_every`` rows.
+class SpaceReserve:
+    """A small file that holds disk space back for the last words of a failing run.
 
-    Rows already written survive a failed run: the file is only ever appended to.
+    Created at the start of a run (rank 0); when a write fails for a full disk, releasing it
+    frees enough room for summary.json to say what happened.  Removed at the end of the run.
     """
 
-    def __init__(self, path, columns, flush_every=50, resume_before=None):
+    SIZE = 64 * 1024
+
+    def __init__(self, out_dir):
+        self.path = Path(out_dir) / ".psph-reserve"
+        try:
+            with open(self.path, "wb") as fh:
+                fh.write(b"\0" * self.SIZE)
+                fh.flush()
+                os.fsync(fh.fileno())
+        except OSError as exc:
+            self.release()
+            raise OutputError(describe_os_error(self.path, exc)) from None
+
+    def release(self):
+        try:
+            self.path.unlink()
+        except OSError:
+            pass
+
+
+class GaugeWriter:
+    """Appends one row per sample to gauges.csv, flushed to the operating system at once.
+
+    Rows already written survive a failed run, and a rank killed by MPI_Abort loses none
+    (the file is only ever appended to).  A failed write (a full disk) is kept in
+    :attr:`error` and stops further writes; the run loop votes on it and stops every rank.
+    """
+
+    def __init__(self, path, columns, flush_every=1, resume_before=None):
         """``resume_before = t``: keep an existing file's rows with time < t and append
         (a restart from a checkpoint at t drops what the killed run wrote after it)."""
         path = Path(path)
+        self.path = path
+        self.error = None
         kept = []
         if resume_before is not None and path.exists():
             lines = path.read_text().splitlines()
             kept = [ln for ln in lines[1:] if ln and float(ln.split(",", 1)[0])
                     < resume_before * (1 - 1e-12) - 1e-300]
         tmp = path.with_name(path.name + ".tmp")
-        with open(tmp, "w", newline="") as fh:
-            fh.write(",".join(["t"] + list(columns)) + "\n")
-            fh.writelines(ln + "\n" for ln in kept)
-        os.replace(tmp, path)
+        try:
+            with open(tmp, "w", newline="") as fh:
+                fh.write(",".join(["t"] + list(columns)) + "\n")
+                fh.writelines(ln + "\n" for ln in kept)
+            os.replace(tmp, path)
+        except OSError as exc:
+            tmp.unlink(missing_ok=True)
+            raise OutputError(describe_os_error(path, exc)) from None
         self.fh = open(path, "a", newline="")
         self.flush_every = flush_every
         self.rows = 0
+        self.good = self.fh.tell()  # bytes of complete rows on disk
 
     def write(self, t, values):
-        self.fh.write(",".join([repr(float(t))] + [repr(float(v)) for v in values]) + "\n")
-        self.rows += 1
-        if self.rows % self.flush_every == 0:
-            self.fh.flush()
+        if self.error is not None:
+            return
+        try:
+            self.fh.write(",".join([repr(float(t))] + [repr(float(v)) for v in values]) + "\n")
+            self.rows += 1
+            if self.rows % self.flush_every == 0:
+                self.fh.flush()
+                self.good = self.fh.tell()
+        except OSError as exc:
+            self._failed(exc)
+
+    def flush(self):
+        if self.error is None:
+            try:
+                self.fh.flush()
+                self.good = self.fh.tell()
+            except OSError as exc:
+                self._failed(exc)
+
+    def _failed(self, exc):
+        """Keep the error and cut the file back to its last complete row (a full disk may
+        have taken half of one); truncating needs no space."""
+        self.error = describe_os_error(self.path, exc)
+        try:
+            os.truncate(self.path, self.good)
+        except OSError:
+            pass
 
     def close(self):
-        self.fh.flush()
-        self.fh.close()
+        self.flush()
+        try:
+            self.fh.close()
+        except OSError:
+            pass  # a full disk: the rows before it are on disk, and self.error says so
+        if self.error is not None:
+            try:
+                os.truncate(self.path, self.good)
+            except OSError:
+                pass
