@@ -13,7 +13,8 @@ from . import __version__
 from . import scene as scenes
 from .io.hdf5 import CheckpointError, RunFile, choose_driver, read_checkpoint, write_checkpoint
 from .io.output import (GaugeWriter, OutputError, SpaceReserve, check_out_dir,
-                        describe_os_error, free_bytes, make_out_dir, write_json_atomic)
+                        describe_os_error, free_bytes, is_disk_full, make_out_dir,
+                        write_json_atomic)
 from .parallel.reducer import world
 from .sanity import EarlyWarning, check_scene, scene_warnings
 from .simulation import Simulation, SimulationError, run_loop, scene_hash
@@ -88,13 +89,13 @@ def _abort_run(comm, out_dir, exc, progress):
     """
     rank, size = comm.Get_rank(), comm.Get_size()
     text = f"{type(exc).__name__}: {exc}"
-    if isinstance(exc, OSError):
+    if isinstance(exc, OSError) or is_disk_full(exc):
         text = describe_os_error(getattr(exc, "filename", None) or out_dir, exc)
     msg = f"rank {rank}: {text}" if size > 1 else text
     print(f"psph: error: {msg}", file=sys.stderr, flush=True)
     if Path(out_dir).is_dir():
-        if progress.get("reserve") is not None:
-            progress["reserve"].release()
+        # whichever rank made it, the reserve's space is what summary.json needs now
+        SpaceReserve.release_in(out_dir)
         path = Path(out_dir) / "summary.json"
         try:
             summ = json.loads(path.read_text()) if path.exists() else {}
@@ -154,7 +155,7 @@ def run_scene(name_or_path, out=None, overrides=(), restart=None, comm=None):
     if rank == 0:
         for warning in scene_warnings(scene):
             print(f"psph: warning: {warning}", file=sys.stderr)
-    progress = {"steps": None, "t_end": None, "gauge_samples": 0, "reserve": None}
+    progress = {"steps": None, "t_end": None, "gauge_samples": 0}
     try:
         return _run(comm, path, scene, out_dir, threads, progress, restart=restart)
     except (scenes.SceneError, SimulationError, CheckpointError, OutputError, KeyboardInterrupt):
@@ -209,7 +210,7 @@ def _run(comm, path, scene, out_dir, threads, progress, restart=None):
     # the scene and the checkpoint are good: from here on the run writes files
     _on_rank0(comm, make_out_dir, out_dir)
     reserve = _on_rank0(comm, SpaceReserve, out_dir)
-    progress.update(reserve=reserve, steps=sim.step_count, t_end=sim.t)
+    progress.update(steps=sim.step_count, t_end=sim.t)
     driver = choose_driver(out["hdf5_driver"], comm)
     t_resume = sim.t if restart is not None else None
     writer = _on_rank0(comm, GaugeWriter, out_dir / "gauges.csv", sim.gauges.columns(), 1,

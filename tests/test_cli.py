@@ -70,15 +70,12 @@ def test_scenes_lists_and_copies(tmp_path):
     assert r.returncode == 0 and (tmp_path / "h.toml").exists()
 
 
-@pytest.mark.xfail(strict=False, reason="open item (issue 17 / docs/validation/walls.md): since the "
-                   "rival rule and the bounded MLS this deliberately unstable tank no longer "
-                   "blows up within 3 s; the test needs a new unstable case")
 def test_blow_up_stops_with_step_time_location_and_keeps_output(tmp_path):
     """A sound speed of 1 m/s for a 1 m column (Mach ~3) with no artificial viscosity, no
     density diffusion and no XSPH collapses the tank (with MO diffusion the force limit of
-    the time step holds it together, only slowly): the run must stop with one line naming
-    step, time and place, mark summary.json failed and keep the gauge rows written before
-    the failure."""
+    the time step holds it together, only slowly): the run must warn early, stop with one
+    line naming step, time and place, mark summary.json failed and keep the gauge rows
+    written before the failure."""
     out = tmp_path / "blow"
     r = psph("run", "hydrostatic", "--out", str(out), "--set", "numerics.dx=0.05",
              "--set", "physics.c0=1.0", "--set", "numerics.cfl=1.9", "--set", "time.t_end=3",
@@ -87,6 +84,10 @@ def test_blow_up_stops_with_step_time_location_and_keeps_output(tmp_path):
     assert r.returncode == 1
     err = r.stderr.strip().splitlines()[-1]
     assert "step" in err and "t =" in err and "(x, z)" in err, err
+    # warned beforehand, with the place (psph.sanity.EarlyWarning)
+    lines = r.stderr.splitlines()
+    early = [i for i, ln in enumerate(lines) if "early warning" in ln and "(x, z)" in ln]
+    assert early and early[0] < len(lines) - 1, r.stderr
     summ = json.loads((out / "summary.json").read_text())
     assert summ["status"].startswith("failed:")
     rows = list(csv.reader(open(out / "gauges.csv")))

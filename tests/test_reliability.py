@@ -296,6 +296,10 @@ def test_kill_9_then_restart_gives_the_uninterrupted_gauges(tmp_path, ranks):
     for k in a:
         assert a[k].shape == b[k].shape and np.array_equal(a[k], b[k]), k
     assert not (cut / ".psph-reserve").exists()
+    print(f"kill -9 on {ranks} rank(s) after the checkpoint of step {killed_at}: restarted run "
+          f"keeps {len(b['t'])} run.h5 samples and "
+          f"{len((cut / 'gauges.csv').read_text().splitlines()) - 1} gauges.csv rows, bitwise "
+          f"those of the uninterrupted run")
 
 
 def test_rank_fault_keeps_steps_and_gauges(tmp_path):
@@ -380,6 +384,7 @@ def test_disk_full_before_a_snapshot_stops_cleanly_and_keeps_the_checkpoint(tiny
     r = _psph("run", *DISK, "--out", str(out), "--set", "output.snapshot_dt=0.001")
     summ = _disk_full_checks(r, out, ("run.h5", "run.xdmf", "checkpoint.h5"))
     assert summ["steps"] > 0 and "checkpoint.h5 of t =" in r.stderr
+    print(f"disk full before a snapshot: stopped at step {summ['steps']}; {r.stderr.strip()}")
     more = tmp_path / "more"
     r = _psph("run", DISK[0], "--restart", str(out), "--out", str(more), *DISK[1:],
               "--set", "output.particles=false")
@@ -396,6 +401,7 @@ def test_disk_full_in_gauges_csv_keeps_whole_rows(tiny_disk):
     _disk_full_checks(r, out, ("gauges.csv",))
     rows = list(csv.reader(open(out / "gauges.csv")))
     assert len(rows) > 1 and len({len(r) for r in rows}) == 1
+    print(f"disk full in gauges.csv: {len(rows) - 1} whole rows kept; {r.stderr.strip()}")
 
 
 def test_disk_full_inside_an_hdf5_write_stops_without_a_crash(tiny_disk):
@@ -409,6 +415,25 @@ def test_disk_full_inside_an_hdf5_write_stops_without_a_crash(tiny_disk):
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                        timeout=300, env=_env())
     _disk_full_checks(r, out, ("run.h5", "checkpoint.h5"))
+
+
+def test_disk_full_inside_a_parallel_hdf5_write_aborts_with_the_cause(tiny_disk):
+    """Two ranks writing run.h5 collectively (mpio), space check off: the rank whose write
+    fails stops the job (MPI_Abort, no hang) and summary.json says disk full."""
+    from psph.io.hdf5 import has_mpio
+    if not has_mpio():
+        pytest.skip("h5py without MPI support: two ranks use the gather driver")
+    out = tiny_disk / "run"
+    argv = ["run", *DISK, "--out", str(out), "--set", "output.snapshot_dt=0.001",
+            "--set", "numerics.dx=0.025"]
+    code = ("import sys; from psph import cli, runner; runner._space_check = lambda *a: None; "
+            f"sys.argv = ['psph'] + {argv!r}; sys.exit(cli.main())")
+    r = subprocess.run([str(MPIEXEC), "-n", "2", sys.executable, "-c", code],
+                       capture_output=True, text=True, timeout=300, env=_env())
+    assert r.returncode != 0 and "Traceback" not in r.stderr, r.stderr
+    summ = json.loads((out / "summary.json").read_text())
+    assert summ["status"].startswith("failed: rank") and "disk full" in summ["status"], summ
+    assert not (out / ".psph-reserve").exists()
 
 
 def test_early_warning_names_the_place_before_a_blow_up(tmp_path):

@@ -2,6 +2,7 @@
 import errno
 import json
 import os
+import re
 import shutil
 from pathlib import Path
 
@@ -52,10 +53,19 @@ def free_bytes(path):
     return shutil.disk_usage(p).free
 
 
+def is_disk_full(exc):
+    """Whether an exception (OSError, or h5py's RuntimeError) says the disk is full."""
+    return (getattr(exc, "errno", None) in (errno.ENOSPC, errno.EDQUOT, errno.EFBIG)
+            or "No space left" in str(exc) or "errno = 28" in str(exc))
+
+
 def describe_os_error(path, exc):
-    """One line for an OSError writing ``path``; a full disk says how much is free."""
-    if (getattr(exc, "errno", None) in (errno.ENOSPC, errno.EDQUOT, errno.EFBIG)
-            or "No space left" in str(exc) or "errno = 28" in str(exc)):
+    """One line for an OSError writing ``path``; a full disk says how much is free.  HDF5's
+    messages name the file they failed on, which is then preferred over ``path``."""
+    named = re.search(r"filename = '([^']+)'", str(exc))
+    if named:
+        path = named.group(1)
+    if is_disk_full(exc):
         try:
             free = f"{free_bytes(path) / 1024:.0f} kB free"
         except OSError:
@@ -85,9 +95,10 @@ class SpaceReserve:
     """
 
     SIZE = 64 * 1024
+    NAME = ".psph-reserve"
 
     def __init__(self, out_dir):
-        self.path = Path(out_dir) / ".psph-reserve"
+        self.path = Path(out_dir) / self.NAME
         try:
             with open(self.path, "wb") as fh:
                 fh.write(b"\0" * self.SIZE)
@@ -100,6 +111,14 @@ class SpaceReserve:
     def release(self):
         try:
             self.path.unlink()
+        except OSError:
+            pass
+
+    @classmethod
+    def release_in(cls, out_dir):
+        """Release the reserve of ``out_dir`` from any rank (the file is shared)."""
+        try:
+            (Path(out_dir) / cls.NAME).unlink()
         except OSError:
             pass
 
