@@ -1,4 +1,4 @@
-"""Command line: ``psph run | check | scenes | bench | plot``.
+"""Command line: ``psph run | check | scenes | sweep | bench | plot``.
 
 Every failure ends with exit status 1 and one line on stderr naming the cause.
 """
@@ -67,6 +67,33 @@ def cmd_run(args):
                      restart=getattr(args, "restart", None))
 
 
+def cmd_sweep(args):
+    from .sweep import parse_vary, read_csv, run_sweep
+    window = None
+    if args.window:
+        try:
+            window = [float(v) for v in args.window.split(",")]
+        except ValueError:
+            window = None
+        if window is None or len(window) != 2 or not window[1] > window[0]:
+            raise SceneError(f"--window {args.window!r}: expected T0,T1 in s with T1 > T0")
+    if args.jobs < 1:
+        raise SceneError(f"--jobs {args.jobs}: must be >= 1")
+    metrics = None
+    if args.metric:
+        metrics = [m.strip() for spec in args.metric for m in spec.split(",") if m.strip()]
+    gauges = [g.strip() for g in (args.gauges or "").split(",") if g.strip()]
+    out = args.out or str(Path("runs") / "sweeps" / Path(args.scene).stem)
+    rows = run_sweep(args.scene, parse_vary(args.vary or []), out, sets=args.set or [],
+                     metrics=metrics, reference=args.reference, gauges=gauges, window=window,
+                     jobs=args.jobs)
+    if rows is not None and (Path(out) / "sweep.csv").exists():
+        done = read_csv(Path(out) / "sweep.csv")
+        failed = sum(str(r["status"]).startswith("failed") for r in done)
+        print(f"sweep: {len(done)} cells ({failed} failed) -> {Path(out) / 'sweep.csv'}")
+    return 0
+
+
 def cmd_bench(args):
     from .bench import main as bench_main
     return bench_main(args)
@@ -99,6 +126,25 @@ def build_parser():
     s.add_argument("--copy", metavar="NAME", help="copy a shipped scene to the current directory")
     s.add_argument("--to", metavar="PATH", help="destination of --copy")
     s.set_defaults(func=cmd_scenes)
+    w = sub.add_parser("sweep", help="run a grid of scenes (--vary) and tabulate cost and error")
+    w.add_argument("scene")
+    w.add_argument("--vary", action="append", metavar="SECTION.KEY=V1,V2,...",
+                   help="a key and its values (repeatable: the cross product is run)")
+    w.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE",
+                   help="an override of every cell (repeatable)")
+    w.add_argument("--metric", action="append", metavar="NAME",
+                   help="erms, m0hf, standing (comma-separated or repeated; default: what "
+                        "applies to the scene)")
+    w.add_argument("--reference", metavar="DIR", help="run directory erms compares with "
+                   "(default: second-order theory for a wave scene)")
+    w.add_argument("--gauges", metavar="NAMES", help="comma-separated gauge names of the metrics "
+                   "(default: every dp gauge)")
+    w.add_argument("--window", metavar="T0,T1", help="analysis window of the metrics (s)")
+    w.add_argument("--jobs", type=int, default=1,
+                   help="cells run at once as one-rank subprocesses (default 1: one after "
+                        "another, each on the sweep's ranks)")
+    w.add_argument("--out", help="sweep folder (default runs/sweeps/<scene>)")
+    w.set_defaults(func=cmd_sweep)
     b = sub.add_parser("bench", help="performance benchmark")
     b.add_argument("--sizes", default="40000,160000",
                    help="comma-separated fluid particle counts (default 40000,160000)")

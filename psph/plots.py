@@ -335,3 +335,59 @@ def beta_figure(scene, path, window=None):
                  f"dx = {sim.dx:.4g} m")
     ax.legend(fontsize=7, loc="lower left")
     return _save(fig, path)
+
+
+def _metric_columns(rows, metrics):
+    keys = []
+    for m in metrics:
+        keys += (["period_error", "amplitude_error", "decay_ratio"] if m == "standing" else [m])
+    return [k for k in keys if any(np.isfinite(float(r.get(k, np.nan))) for r in rows)]
+
+
+def sweep_figure(rows, varied, metrics, path):
+    """``sweep.png`` of ``psph sweep``: each metric against the first varied key, one line
+    per combination of the others (blown-up cells marked x at the axis), and, with an error
+    metric, the error against wall time with the Pareto front."""
+    from .sweep import pareto_front
+    keys = _metric_columns(rows, metrics)
+    panels = len(keys) + (1 if "erms" in keys or "period_error" in keys else 0)
+    if not panels:
+        return None
+    fig, axes = plt.subplots(1, panels, figsize=(4.6 * panels, 3.8), squeeze=False)
+    first, others = varied[0], varied[1:]
+    groups = {}
+    for r in rows:
+        groups.setdefault(tuple(r[k] for k in others), []).append(r)
+    xs = list(dict.fromkeys(r[first] for r in rows))
+    for ax, key in zip(axes[0], keys):
+        for label, grp in groups.items():
+            pos = [xs.index(r[first]) for r in grp]
+            val = [float(r.get(key, np.nan)) for r in grp]
+            name = ", ".join(f"{k}={v}" for k, v in zip(others, label)) or key
+            ax.plot(pos, val, "o-", label=name)
+            failed = [p for p, r in zip(pos, grp) if str(r["status"]).startswith("failed")]
+            if failed:
+                ax.plot(failed, [0] * len(failed), "kx", ms=9)
+        ax.set_xticks(range(len(xs)), [str(x) for x in xs])
+        ax.set_xlabel(first)
+        ax.set_ylabel(key + (" (Pa)" if key == "erms" else ""))
+        ax.grid(alpha=0.3)
+        if len(groups) > 1:
+            ax.legend(fontsize=7)
+    if panels > len(keys):
+        ax = axes[0][-1]
+        err_key = "erms" if "erms" in keys else "period_error"
+        cost = [float(r.get("wall_s", np.nan)) for r in rows]
+        err = [abs(float(r.get(err_key, np.nan))) for r in rows]
+        ax.plot(cost, err, "o", color="0.6")
+        front = pareto_front(cost, err)
+        ax.plot([cost[i] for i in front], [err[i] for i in front], "r-o", label="Pareto front")
+        for i in front:
+            ax.annotate(str(int(rows[i]["cell"])), (cost[i], err[i]), fontsize=7)
+        ax.set_xlabel("wall time (s)")
+        ax.set_ylabel(f"|{err_key}|")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.legend(fontsize=7)
+        ax.grid(alpha=0.3, which="both")
+    return _save(fig, path)

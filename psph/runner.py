@@ -312,6 +312,7 @@ def _run(comm, path, scene, out_dir, threads, progress, restart=None):
         snapshot()
         clock["next_snap"] = snap_dt
     status = "completed"
+    failure = None
     code = 0
     try:
         _, next_gauge = run_loop(sim, t_end, on_gauges=on_gauges,
@@ -341,12 +342,14 @@ def _run(comm, path, scene, out_dir, threads, progress, restart=None):
             checkpoint(next_gauge)
     except SimulationError as exc:
         status = f"failed: {exc}"
+        failure = exc.failure
         code = 1
         if rank == 0:
             print(f"psph: run failed: {exc} (last good checkpoint and snapshots kept)",
                   file=sys.stderr)
     except OutputError as exc:
         status = f"failed: {exc}"
+        failure = {"cause": "output", "step": sim.step_count, "t": sim.t, "message": str(exc)}
         code = 1
         if rank == 0:
             kept = (f"checkpoint.h5 of t = {clock['ckpt_t']:.6g} s kept" if clock["ckpt_t"]
@@ -366,6 +369,7 @@ def _run(comm, path, scene, out_dir, threads, progress, restart=None):
     summ["snapshots"] = len(runfile.snapshots) if runfile is not None else 0
     summ["gauge_samples"] = progress["gauge_samples"]
     summ["warnings"] = early.messages
+    summ["failure"] = failure
     if rank == 0:
         reserve.release()
         try:

@@ -33,7 +33,15 @@ from .waves import PistonSignal
 
 
 class SimulationError(RuntimeError):
-    """A run that cannot go on (blow-up, particle escape); the message says where."""
+    """A run that cannot go on (blow-up, particle escape); the message says where.
+
+    ``failure``: the same facts as a dict (``cause``, ``step``, ``t``, ``id``, ``x``, ``z``)
+    for summary.json, when the run loop found them (None for set-up errors).
+    """
+
+    def __init__(self, message, failure=None):
+        super().__init__(message)
+        self.failure = failure
 
 
 def sound_speed(scene):
@@ -718,14 +726,18 @@ class Simulation:
         if not bad.any():
             bad = self.rho <= 0
             what = "non-positive density"
+        info = None
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
             msg = (f"{what} at step {self.step_count}, t = {self.t:.6g} s: particle id "
                    f"{int(self.id[i])} at (x, z) = ({self.x[i]:.4g}, {self.z[i]:.4g}) m "
                    f"({int(bad.sum())} particles affected)")
+            info = {"cause": what, "step": self.step_count, "t": self.t, "id": int(self.id[i]),
+                    "x": float(self.x[i]), "z": float(self.z[i]), "affected": int(bad.sum())}
         err = self.reducer.first_error(msg)
         if err is not None:
-            raise SimulationError(err)
+            info = next(f for f in self.comm.allgather(info) if f is not None)
+            raise SimulationError(err, failure=info)
 
     # ------------------------------------------------------------------ measurements
     @property

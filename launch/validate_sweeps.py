@@ -1,0 +1,161 @@
+"""Sweeps of run time against error: the paper's Fig. 8 analogue and a Pareto front.
+
+    python launch/validate_sweeps.py --run fig8      # 15 cells, about 30 min on 2 cores
+    python launch/validate_sweeps.py --run pareto    # 48 cells, about 20 min on 2 cores
+    python launch/validate_sweeps.py                 # writes docs/validation/sweeps.md
+
+The sweeps are ``psph sweep`` runs (psph.sweep.run_sweep) under runs/validation/sweeps/;
+this script only chooses their grids and turns sweep.csv into the page.
+"""
+import argparse
+import math
+import shutil
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from psph import sweep  # noqa: E402
+
+RUNS = ROOT / "runs" / "validation" / "sweeps"
+DOCS = ROOT / "docs" / "validation"
+
+SWEEPS = {
+    # the paper's Fig. 8: e_RMS of dp against delta for MO, AN and HY, against second-order
+    # theory on the small-amplitude breakwater (the experiments are not public)
+    "fig8": dict(scene="vertical_breakwater_small",
+                 vary=["numerics.delta=0.02,0.05,0.1,0.15,0.2", "numerics.diffusion=MO,AN,HY"],
+                 sets=["output.particles=false", "output.checkpoint_wall_s=120",
+                       "output.progress_s=600"],
+                 metrics=["erms", "m0hf"]),
+    # error against wall time over dx, h/dx, CFL and formulation on the closed-tank standing
+    # wave (linear theory as the reference)
+    "pareto": dict(scene="standing_wave",
+                   vary=["numerics.dx=0.05,0.025,0.0166666667,0.0125",
+                         "numerics.h_over_dx=1.3333333333,2", "numerics.cfl=0.5,1.0,1.5",
+                         "numerics.diffusion=MO,AN"],
+                   sets=["output.particles=false", "output.checkpoint_wall_s=120",
+                         "output.progress_s=600"],
+                   metrics=["standing", "m0hf"]),
+}
+MARK = "<!-- generated above, written by hand below -->"
+
+
+def run(name, jobs):
+    spec = SWEEPS[name]
+    return sweep.run_sweep(spec["scene"], sweep.parse_vary(spec["vary"]), RUNS / name,
+                           sets=spec["sets"], metrics=spec["metrics"], jobs=jobs)
+
+
+def _fmt(v, digits=3):
+    try:
+        v = float(v)
+    except (TypeError, ValueError):
+        return str(v)
+    return "nan" if not math.isfinite(v) else f"{v:.{digits}g}"
+
+
+def fig8_section(rows):
+    deltas = list(dict.fromkeys(r["numerics.delta"] for r in rows))
+    forms = list(dict.fromkeys(r["numerics.diffusion"] for r in rows))
+    lines = ["## Fig. 8 analogue: e_RMS against delta (vertical_breakwater_small)", "",
+             "e_RMS (Pa) of dp at the wall gauges below the SWL against second-order standing-"
+             "wave theory over the last six periods (docs/sweeps.md, erms), d/30, H = 0.02 m, "
+             "T = 0.8 s; the reference is theory, not the experiments (not public). In "
+             "brackets: m0hf/m0 (eq. 19), the largest over the gauges; the wall time of each "
+             "cell (2 cells at a time, one core each) in the last column group.", "",
+             "| delta | " + " | ".join(forms) + " | " + " | ".join(f"{f} wall s" for f in forms)
+             + " |", "|---" * (1 + 2 * len(forms)) + "|"]
+    best = {}
+    for d in deltas:
+        cells = {r["numerics.diffusion"]: r for r in rows if r["numerics.delta"] == d}
+        vals = [f"{_fmt(cells[f]['erms'])} ({_fmt(cells[f]['m0hf'], 2)})"
+                if str(cells[f]["status"]) == "completed" else str(cells[f]["status"])[:40]
+                for f in forms]
+        lines.append(f"| {d:g} | " + " | ".join(vals) + " | "
+                     + " | ".join(_fmt(cells[f]["wall_s"]) for f in forms) + " |")
+        done = {f: float(cells[f]["erms"]) for f in forms if str(cells[f]["status"]) == "completed"}
+        if done:
+            best[d] = min(done, key=done.get)
+    wins = {f: sum(1 for v in best.values() if v == f) for f in forms}
+    lines += ["", "Lowest e_RMS per delta: " + ", ".join(f"{d:g}: {f}" for d, f in best.items())
+              + f" ({', '.join(f'{f} {n}' for f, n in wins.items())} of {len(best)}).", "",
+              "![fig8](sweeps_fig8.png)", ""]
+    return lines, wins
+
+
+def pareto_section(rows):
+    for r in rows:
+        r["error"] = max(abs(float(r["period_error"])), abs(float(r["amplitude_error"])))
+    ok = [r for r in rows if str(r["status"]) == "completed" and math.isfinite(r["error"])]
+    front = sweep.pareto_front([r["wall_s"] for r in ok], [r["error"] for r in ok])
+    lines = ["## Pareto front: error against wall time (standing_wave)", "",
+             "Error = max(|period error|, |amplitude error of the wall force|) against linear "
+             "theory (docs/sweeps.md, standing), over dx (d/10 to d/40), h/dx (4/3, 2), CFL "
+             "(0.5, 1, 1.5) and MO/AN; wall time of each cell on one core (two cells at a "
+             "time). The front:", "",
+             "| cell | dx (m) | h/dx | CFL | diffusion | period error | amplitude error | "
+             "decay / viscous | wall s |", "|---|---|---|---|---|---|---|---|---|"]
+    for i in front:
+        r = ok[i]
+        lines.append(f"| {int(r['cell'])} | {_fmt(r['numerics.dx'])} | "
+                     f"{_fmt(r['numerics.h_over_dx'])} | {_fmt(r['numerics.cfl'])} | "
+                     f"{r['numerics.diffusion']} | {_fmt(r['period_error'])} | "
+                     f"{_fmt(r['amplitude_error'])} | {_fmt(r['decay_ratio'])} | "
+                     f"{_fmt(r['wall_s'])} |")
+    lines.append("")
+    for target in (0.05, 0.01):
+        meet = [r for r in ok if r["error"] <= target]
+        if meet:
+            r = min(meet, key=lambda r: r["wall_s"])
+            lines.append(f"- Cheapest cell within {100 * target:g} %: dx = {_fmt(r['numerics.dx'])}"
+                         f" m, h/dx = {_fmt(r['numerics.h_over_dx'])}, CFL = "
+                         f"{_fmt(r['numerics.cfl'])}, {r['numerics.diffusion']}: error "
+                         f"{100 * r['error']:.2f} % in {_fmt(r['wall_s'])} s.")
+        else:
+            lines.append(f"- No cell reaches {100 * target:g} %.")
+    failed = [r for r in rows if str(r["status"]).startswith("failed")]
+    lines += ["", f"Cells that failed: {len(failed)} of {len(rows)}"
+              + "".join(f"; cell {int(r['cell'])} ({r['failure_cause']} at t = "
+                        f"{_fmt(r['failure_t'])} s)" for r in failed) + ".", "",
+              "![pareto](sweeps_pareto.png)", ""]
+    return lines
+
+
+def report():
+    out = ["# Sweeps: run time against error", "",
+           "Generated by `launch/validate_sweeps.py` from the `psph sweep` runs it makes "
+           "(`--run fig8`, `--run pareto`) under runs/validation/sweeps/. Metric formulas: "
+           "[../sweeps.md](../sweeps.md).", ""]
+    for name, section in (("fig8", fig8_section), ("pareto", pareto_section)):
+        csv_path = RUNS / name / "sweep.csv"
+        if not csv_path.exists():
+            out += [f"## {name}", "", "not run yet", ""]
+            continue
+        rows = sweep.read_csv(csv_path)
+        res = section(rows)
+        out += res[0] if isinstance(res, tuple) else res
+        if (RUNS / name / "sweep.png").exists():
+            shutil.copyfile(RUNS / name / "sweep.png", DOCS / f"sweeps_{name}.png")
+    page = DOCS / "sweeps.md"
+    tail = ""
+    if page.exists() and MARK in page.read_text():
+        tail = page.read_text().split(MARK, 1)[1]
+    page.write_text("\n".join(out) + "\n" + MARK + tail)
+    print(f"wrote {page}")
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--run", choices=list(SWEEPS) + ["all"])
+    ap.add_argument("--jobs", type=int, default=2)
+    args = ap.parse_args()
+    if args.run:
+        for name in (SWEEPS if args.run == "all" else [args.run]):
+            run(name, args.jobs)
+    report()
+
+
+if __name__ == "__main__":
+    main()

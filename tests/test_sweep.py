@@ -1,0 +1,140 @@
+"""``psph sweep``: the grid, the metrics' formulas on synthetic records, resume after kill -9."""
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from psph import analysis, sweep, waves
+from psph import scene as S
+from psph.scene import SceneError
+
+PSPH = [sys.executable, "-m", "psph.cli"]
+
+
+def test_vary_lists_split_outside_brackets_and_make_the_cross_product():
+    v = sweep.parse_vary(["numerics.diffusion=MO,AN", "fluid.0.x=[0, 1],[0, 2]"])
+    assert v == [("numerics.diffusion", ["MO", "AN"]), ("fluid.0.x", ["[0, 1]", "[0, 2]"])]
+    cells = sweep.grid(v)
+    assert len(cells) == 4 and cells[1] == {"numerics.diffusion": "MO", "fluid.0.x": "[0, 2]"}
+    for bad in (["numerics.delta"], ["numerics.delta=0.1,,0.2"], ["delta=1,2"],
+                ["numerics.delta=0.1,0.1"], ["numerics.delta=1", "numerics.delta=2"], []):
+        with pytest.raises(SceneError):
+            sweep.parse_vary(bad)
+
+
+def test_pareto_front_keeps_the_undominated_points():
+    cost = [1.0, 2.0, 3.0, 4.0, np.nan, 2.5]
+    err = [5.0, 3.0, 4.0, 1.0, 0.1, 2.0]
+    assert sweep.pareto_front(cost, err) == [0, 1, 5, 3]
+
+
+def _write_run(folder, scene, t, columns):
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "summary.json").write_text(json.dumps({
+        "resolved_scene": scene, "status": "completed", "c0": 10 * math.sqrt(9.81 * 0.5),
+        "wall_s": 1.0}))
+    names = list(columns)
+    rows = [",".join(["t"] + names)]
+    for i, ti in enumerate(t):
+        rows.append(",".join([repr(float(ti))] + [repr(float(columns[n][i])) for n in names]))
+    (folder / "gauges.csv").write_text("\n".join(rows) + "\n")
+
+
+def test_standing_wave_metrics_are_zero_on_linear_theory(tmp_path):
+    """A record made of linear theory itself (every wall gauge rho g a cosh k(z+d)/cosh kd
+    cos wt) gives period and amplitude errors of zero to the fit's precision."""
+    _, sc = S.load("standing_wave")
+    d, k, w = analysis.standing_wave_theory(sc)
+    a, rho, g = sc["initial"]["amplitude"], sc["physics"]["rho0"], sc["physics"]["g"]
+    t = np.arange(0.0, 3.6, 0.005)
+    cols = {}
+    for zd in np.linspace(0.0, 1.0, 11):
+        z = zd * d
+        cols[f"wall:left:z{round(zd, 3):g}:dp"] = (rho * g * a * np.cosh(k * z) / math.cosh(k * d)
+                                                   * np.cos(w * t))
+    _write_run(tmp_path / "run", sc, t, cols)
+    res = sweep.standing_errors(tmp_path / "run")
+    assert abs(res["period_error"]) < 1e-6
+    assert abs(res["amplitude_error"]) < 2e-3  # the trapezoid force over 11 points
+
+
+def test_erms_against_a_reference_and_against_theory(tmp_path):
+    """e_RMS = sqrt(mean (dp - dp_ref)^2): a constant offset of 3 Pa at one of two gauges
+    gives 3/sqrt(2); a wave record equal to second-order theory, shifted in time, gives 0."""
+    _, sc = S.load("vertical_breakwater_small")
+    t = np.arange(0.0, 4.0, 0.01)
+    base = {"a:dp": np.sin(t), "b:dp": np.cos(t)}
+    _write_run(tmp_path / "ref", sc, t, base)
+    _write_run(tmp_path / "run", sc, t, {"a:dp": np.sin(t) + 3.0, "b:dp": np.cos(t)})
+    assert sweep.erms_reference(tmp_path / "run", tmp_path / "ref") == pytest.approx(
+        3 / math.sqrt(2), rel=1e-12)
+    wm, d = sc["wavemaker"], sc["water"]["depth"]
+    cols = {}
+    for zd in (0.5, 0.79, 0.93):
+        th, _ = waves.standing_wall_pressure(zd * d - d, t - 0.123, wm["height"], wm["period"], d)
+        cols[f"wall:z{zd:g}:dp"] = th
+    _write_run(tmp_path / "theory", sc, t, cols)
+    peak = max(np.abs(c).max() for c in cols.values())
+    assert sweep.erms_standing_theory(tmp_path / "theory", window=(1.0, 4.0)) < 1e-3 * peak
+
+
+def test_sweep_runs_cells_records_failures_and_resumes_after_kill_9(tmp_path):
+    """Three cells of the small standing wave; the sweep is killed (-9) while the second
+    runs, after its first checkpoint.  Run again, it keeps the first cell as it was,
+    continues the second from its checkpoint, runs the third, and sweep.csv has all three
+    with their metrics."""
+    out = tmp_path / "sw"
+    args = ["sweep", "standing_wave", "--vary", "numerics.cfl=0.6,0.8,1.0", "--out", str(out),
+            "--set", "numerics.dx=0.025", "--set", "time.t_end=1.2",
+            "--set", "output.checkpoint_wall_s=0.2", "--set", "output.progress_s=0"]
+    env = dict(os.environ, NUMBA_NUM_THREADS="1")
+    proc = subprocess.Popen(PSPH + args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            env=env, start_new_session=True)
+    deadline = time.time() + 300
+    second = out / "cell_001"
+    while not (second / "checkpoint.h5").exists() and time.time() < deadline:
+        time.sleep(0.05)
+    time.sleep(0.3)
+    assert proc.poll() is None, "the sweep finished before it could be killed"
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait(timeout=60)
+    first = (out / "cell_000" / "summary.json").read_bytes()
+    assert json.loads(first)["status"] == "completed"
+    assert json.loads((second / "summary.json").read_text())["status"] == "running"
+    r = subprocess.run(PSPH + args, capture_output=True, text=True, timeout=600, env=env)
+    assert r.returncode == 0, r.stderr
+    assert "cell_000 {'numerics.cfl': '0.6'}: done, kept" in r.stdout
+    assert "cell_001 {'numerics.cfl': '0.8'}: resume" in r.stdout
+    assert "(restart at t =" in r.stdout
+    assert (out / "cell_000" / "summary.json").read_bytes() == first
+    rows = sweep.read_csv(out / "sweep.csv")
+    assert [r["numerics.cfl"] for r in rows] == [0.6, 0.8, 1.0]
+    assert all(r["status"] == "completed" for r in rows)
+    assert all(np.isfinite(r["period_error"]) and abs(r["period_error"]) < 0.05 for r in rows)
+    assert (out / "sweep.png").exists()
+    # the same folder with another grid is refused, not mixed
+    r = subprocess.run(PSPH + args[:3] + ["numerics.cfl=0.5"] + args[4:], capture_output=True,
+                       text=True, timeout=120, env=env)
+    assert r.returncode == 1 and "holds another sweep" in r.stderr
+
+
+def test_a_cell_that_blows_up_is_a_result(tmp_path, capsys):
+    """A cell that fails (here: Mach ~3 with nothing to hold the tank) is a row with its
+    failure's cause, time and place; the sweep itself succeeds."""
+    from psph import cli
+    out = tmp_path / "blow"
+    code = cli.main(["sweep", "hydrostatic", "--vary", "physics.c0=1.0", "--out", str(out),
+                     "--set", "numerics.dx=0.05", "--set", "numerics.cfl=1.9",
+                     "--set", "time.t_end=3", "--set", "numerics.alpha=0",
+                     "--set", "numerics.diffusion=none", "--set", "numerics.xsph=0",
+                     "--set", "output.particles=false"])
+    assert code == 0
+    row = sweep.read_csv(out / "sweep.csv")[0]
+    assert row["status"].startswith("failed") and row["failure_cause"] == "non-positive density"
+    assert np.isfinite(row["failure_t"]) and np.isfinite(row["failure_x"])
