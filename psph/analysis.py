@@ -357,3 +357,35 @@ def lowpass(t, y, f_cut, f_stop=None):
     u = np.clip((f - f_cut) / max(f_stop - f_cut, 1e-300), 0.0, 1.0)
     spec *= 0.5 + 0.5 * np.cos(np.pi * u)
     return np.fft.irfft(spec, n=2 * n, axis=-1)[..., :n]
+
+
+#: the Lobovsky et al. (2014) sensors with experimental bands: gauge name -> data file
+LOBOVSKY_SENSORS = {"sensor2": "sensor2_z15mm.csv", "sensor3": "sensor3_z30mm.csv",
+                    "sensor4": "sensor4_z80mm.csv"}
+
+
+def lobovsky_band(name):
+    """(t*, p*_2.5, p*_median, p*_97.5) of a Lobovsky et al. (2014) sensor (psph/data)."""
+    import importlib.resources
+    path = importlib.resources.files("psph") / "data" / "lobovsky2014" / LOBOVSKY_SENSORS[name]
+    data = np.loadtxt(str(path), delimiter=",", skiprows=1)
+    return data[:, 0], data[:, 1], data[:, 2], data[:, 3]
+
+
+def band_fraction(t, p, rho0, g, H, name, window=(2.0, 7.0)):
+    """Fraction of the experiment's samples with t* = t sqrt(g/H) in ``window`` at which the
+    run's p / (rho0 g H), interpolated linearly to the experiment's times, lies inside the
+    2.5-97.5 % band of the sensor ``name``; and the RMS of p* - median over those samples.
+
+    Both sides at the experiment's sampling (dt* = 1.4e-3, every fifth published sample);
+    the run's series is its gauge samples, not filtered (docs/sweeps.md, band).
+    """
+    ts, lo, med, hi = lobovsky_band(name)
+    sel = (ts >= window[0]) & (ts <= window[1])
+    tr = np.asarray(t) * math.sqrt(g / H)
+    sel &= (ts >= tr[0]) & (ts <= tr[-1])
+    if not sel.any():
+        return float("nan"), float("nan")
+    ps = np.interp(ts[sel], tr, np.asarray(p) / (rho0 * g * H))
+    inside = (ps >= lo[sel]) & (ps <= hi[sel])
+    return float(inside.mean()), float(np.sqrt(np.mean((ps - med[sel]) ** 2)))

@@ -340,7 +340,8 @@ def beta_figure(scene, path, window=None):
 def _metric_columns(rows, metrics):
     keys = []
     for m in metrics:
-        keys += (["period_error", "amplitude_error", "decay_ratio"] if m == "standing" else [m])
+        keys += ({"standing": ["period_error", "amplitude_error", "decay_ratio"],
+                  "band": ["band", "band_rms"]}.get(m, [m]))
     return [k for k in keys if any(np.isfinite(float(r.get(k, np.nan))) for r in rows)]
 
 

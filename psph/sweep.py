@@ -28,7 +28,7 @@ from .scene import SceneError
 BASE_COLUMNS = ("cell", "status", "wall_s", "steps", "particles", "particle_steps_per_s",
                 "t_end", "mass_drift", "wall_returns", "failure_cause", "failure_t",
                 "failure_x", "failure_z")
-METRICS = ("erms", "m0hf", "standing")
+METRICS = ("erms", "m0hf", "standing", "band")
 
 
 def _split_values(text):
@@ -218,6 +218,27 @@ def default_window(scene):
     return None
 
 
+def band_metrics(run_dir, window=None):
+    """Dam break against Lobovsky et al. (2014): for each sensor gauge with an experimental
+    band (``sensor2..4``), the fraction of the experiment's samples in t* = t sqrt(g/H) in
+    [2, 7] (or ``window`` in t*) inside the 2.5-97.5 % band, and the RMS of p* against the
+    median; ``band`` is the mean fraction over the sensors, ``band_rms`` the mean RMS."""
+    run_dir = Path(run_dir)
+    scene = json.loads((run_dir / "summary.json").read_text())["resolved_scene"]
+    t, cols = analysis.read_gauges(run_dir / "gauges.csv")
+    phys = scene["physics"]
+    H = scene["water"]["depth"]
+    out = {}
+    for name in analysis.LOBOVSKY_SENSORS:
+        if name + ":p" in cols:
+            out[name] = analysis.band_fraction(t, cols[name + ":p"], phys["rho0"], phys["g"], H,
+                                               name, window or (2.0, 7.0))
+    if not out:
+        return {"band": float("nan"), "band_rms": float("nan")}
+    return {"band": float(np.mean([v[0] for v in out.values()])),
+            "band_rms": float(np.mean([v[1] for v in out.values()]))}
+
+
 def cell_metrics(run_dir, metrics, reference=None, gauges=(), window=None):
     """The requested metrics of one finished cell (NaN where a metric does not apply)."""
     out = {}
@@ -236,6 +257,9 @@ def cell_metrics(run_dir, metrics, reference=None, gauges=(), window=None):
                 out["erms"] = erms_standing_theory(run_dir, gauges, window)
         elif m == "m0hf":
             out["m0hf"] = m0hf_ratio(run_dir, gauges, window) if ok else float("nan")
+        elif m == "band":
+            out |= (band_metrics(run_dir) if ok and (run_dir / "gauges.csv").stat().st_size
+                    else {"band": float("nan"), "band_rms": float("nan")})
         elif m == "standing":
             res = standing_errors(run_dir, window) if ok else {}
             for key in ("period_error", "amplitude_error", "decay_ratio"):
@@ -253,6 +277,8 @@ def default_metrics(scene, reference):
         out.append("m0hf")
     if scene["initial"]["type"] == "standing_wave":
         out.append("standing")
+    if any(g["name"] in analysis.LOBOVSKY_SENSORS for g in scene["gauge"]):
+        out.append("band")
     return out
 
 

@@ -138,3 +138,18 @@ def test_a_cell_that_blows_up_is_a_result(tmp_path, capsys):
     row = sweep.read_csv(out / "sweep.csv")[0]
     assert row["status"].startswith("failed") and row["failure_cause"] == "non-positive density"
     assert np.isfinite(row["failure_t"]) and np.isfinite(row["failure_x"])
+
+
+def test_band_fraction_on_the_experiments_own_median_and_off_it():
+    """The median curve of a sensor lies inside its own band everywhere (fraction 1, RMS 0);
+    the median plus one full scale lies inside nowhere it is narrower than that."""
+    ts, lo, med, hi = analysis.lobovsky_band("sensor2")
+    H, g = 0.3, 9.81
+    t = ts / math.sqrt(g / H)
+    p = med * 1000.0 * g * H
+    frac, rms = analysis.band_fraction(t, p, 1000.0, g, H, "sensor2")
+    assert frac == 1.0 and rms < 1e-12
+    frac, rms = analysis.band_fraction(t, p + 1000.0 * g * H, 1000.0, g, H, "sensor2")
+    sel = (ts >= 2) & (ts <= 7)
+    assert frac == pytest.approx(np.mean((hi - med)[sel] >= 1.0), abs=1e-12)
+    assert rms == pytest.approx(1.0, rel=1e-9)
