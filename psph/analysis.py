@@ -389,3 +389,38 @@ def band_fraction(t, p, rho0, g, H, name, window=(2.0, 7.0)):
     ps = np.interp(ts[sel], tr, np.asarray(p) / (rho0 * g * H))
     inside = (ps >= lo[sel]) & (ps <= hi[sel])
     return float(inside.mean()), float(np.sqrt(np.mean((ps - med[sel]) ** 2)))
+
+
+def mechanical_energy(x, z, u, w, m, g):
+    """Kinetic and potential energy per unit width, sum m |u|^2 / 2 and sum m g z (J/m)."""
+    return float(0.5 * np.sum(m * (u * u + w * w))), float(np.sum(m * g * z))
+
+
+def lattice_disorder(x, z, dx):
+    """Spread of the nearest-neighbour distance, std(d_nn) / dx: 0 on the initial lattice,
+    growing as the particles lose their order (O(N^2) pairs: for the coarse long runs)."""
+    p = np.stack([x, z], axis=1)
+    nn = np.empty(len(p))
+    for a in range(0, len(p), 512):
+        d2 = np.sum((p[a:a + 512, None, :] - p[None, :, :]) ** 2, axis=2)
+        idx = np.arange(a, min(a + 512, len(p)))
+        d2[idx - a, idx] = np.inf
+        nn[a:a + 512] = np.sqrt(d2.min(axis=1))
+    return float(np.std(nn) / dx)
+
+
+def period_drift(t, y, omega_guess, periods_per_window=10):
+    """Periods of a decaying oscillation fitted window by window (damped cosine over
+    ``periods_per_window`` periods each): ``(window centres, periods)``."""
+    T = 2 * math.pi / omega_guess
+    span = periods_per_window * T
+    centres, periods = [], []
+    t0 = t[0]
+    while t0 + span <= t[-1] + 1e-9:
+        sel = (t >= t0) & (t < t0 + span)
+        if sel.sum() > 16:
+            fit = fit_damped_cosine(t[sel] - t0, y[sel], omega_guess)
+            centres.append(t0 + 0.5 * span)
+            periods.append(2 * math.pi / fit["omega"])
+        t0 += span
+    return np.array(centres), np.array(periods)

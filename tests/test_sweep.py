@@ -153,3 +153,20 @@ def test_band_fraction_on_the_experiments_own_median_and_off_it():
     sel = (ts >= 2) & (ts <= 7)
     assert frac == pytest.approx(np.mean((hi - med)[sel] >= 1.0), abs=1e-12)
     assert rms == pytest.approx(1.0, rel=1e-9)
+
+
+def test_long_run_measures_on_known_inputs():
+    """lattice_disorder is 0 on a square lattice and grows with jitter; period_drift finds
+    the period of a damped cosine in every window; mechanical_energy sums m|u|^2/2, m g z."""
+    xs, zs = np.meshgrid(np.arange(10) * 0.1, np.arange(8) * 0.1)
+    x, z = xs.ravel(), zs.ravel()
+    assert analysis.lattice_disorder(x, z, 0.1) < 1e-12
+    rng = np.random.default_rng(1)
+    assert analysis.lattice_disorder(x + rng.normal(0, 0.01, x.size), z, 0.1) > 0.02
+    t = np.arange(0.0, 60.0, 0.01)
+    y = np.exp(-0.01 * t) * np.cos(2.0 * t + 0.3)
+    centres, periods = analysis.period_drift(t, y, 2.1, periods_per_window=5)
+    assert len(periods) >= 3 and np.allclose(periods, math.pi, rtol=1e-6)
+    ek, ep = analysis.mechanical_energy(np.zeros(2), np.array([1.0, 2.0]), np.array([1.0, 0.0]),
+                                        np.array([0.0, 2.0]), np.array([2.0, 1.0]), 9.81)
+    assert ek == pytest.approx(0.5 * 2 * 1 + 0.5 * 1 * 4) and ep == pytest.approx(9.81 * 4)

@@ -371,6 +371,16 @@ class RunFile:
             self.f = None
 
 
+def read_snapshots(path, fields=("position", "velocity", "mass")):
+    """Every snapshot of a run.h5 as ``(t, step, {field: array})``, in time order."""
+    out = []
+    with h5py.File(path, "r") as f:
+        for _name, g in sorted(f["snapshots"].items()):
+            out.append((float(g.attrs["t"]), int(g.attrs["step"]),
+                        {k: g[k][...] for k in fields}))
+    return out
+
+
 def write_xdmf(path, h5_name, snapshots, topology_n=None):
     """XDMF 3 time series of polyvertex grids, one per snapshot (for ParaView).
 
