@@ -170,3 +170,17 @@ def test_long_run_measures_on_known_inputs():
     ek, ep = analysis.mechanical_energy(np.zeros(2), np.array([1.0, 2.0]), np.array([1.0, 0.0]),
                                         np.array([0.0, 2.0]), np.array([2.0, 1.0]), 9.81)
     assert ek == pytest.approx(0.5 * 2 * 1 + 0.5 * 1 * 4) and ep == pytest.approx(9.81 * 4)
+
+
+def test_jobs_run_cells_side_by_side_as_subprocesses(tmp_path):
+    """--jobs 2: two one-rank `psph run` subprocesses at a time, each logging to its cell."""
+    out = tmp_path / "jobs"
+    r = subprocess.run(PSPH + ["sweep", "hydrostatic", "--vary", "numerics.diffusion=MO,AN,GR",
+                               "--jobs", "2", "--out", str(out), "--set", "numerics.dx=0.05",
+                               "--set", "time.t_end=0.02"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    rows = sweep.read_csv(out / "sweep.csv")
+    assert [row["numerics.diffusion"] for row in rows] == ["MO", "AN", "GR"]
+    assert all(row["status"] == "completed" for row in rows)
+    assert all((out / f"cell_{i:03d}" / "run.log").exists() for i in range(3))
