@@ -199,10 +199,46 @@ def _water_check(scene, regions):
     return []
 
 
+def _stroke_check(scene):
+    """A paddle displacement file that cannot drive the run: unreadable or malformed (the
+    line named), ending before time.t_end, starting after t = 0, or not starting at rest
+    at X = 0 without a ramp (the paddle is drawn where it is at t = 0)."""
+    wm = scene["wavemaker"]
+    if wm["type"] != "file":
+        return
+    from .io.output import read_stroke
+    from .waves import PistonFile
+    path = wm["file"]
+    try:
+        t, x = read_stroke(path)
+    except FileNotFoundError:
+        raise SceneError(f"wavemaker.file = {path!r}: no such file") from None
+    except IsADirectoryError:
+        raise SceneError(f"wavemaker.file = {path!r}: is a directory") from None
+    except UnicodeDecodeError:
+        raise SceneError(f"wavemaker.file = {path!r}: not a text file") from None
+    except OSError as exc:
+        raise SceneError(f"wavemaker.file = {path!r}: cannot be read ({exc.strerror})") from None
+    except ValueError as exc:
+        raise SceneError(f"wavemaker.file = {path!r}: {exc}") from None
+    t_end = scene["time"]["t_end"]
+    if t[-1] < t_end:
+        raise SceneError(f"wavemaker.file = {path!r}: ends at t = {t[-1]:g} s, before "
+                         f"time.t_end = {t_end:g} s")
+    if t[0] > 0:
+        raise SceneError(f"wavemaker.file = {path!r}: starts at t = {t[0]:g} s; the first "
+                         f"sample must be at t <= 0")
+    X0 = PistonFile(t, x, ramp=wm["ramp"])(0.0)[0]
+    if abs(X0) > 1e-3 * scene["numerics"]["dx"]:
+        raise SceneError(f"wavemaker.file = {path!r}: X(0) = {X0:g} m; the paddle must start "
+                         f"at X = 0 (where its solid is drawn), or give wavemaker.ramp > 0")
+
+
 def check_scene(scene, ranks=1):
     """Refuse (SceneError, one line naming the key) a resolved scene that cannot mean
     anything or that this machine cannot hold; cheap, and before any large allocation."""
     _size_check(scene, ranks)
+    _stroke_check(scene)
     regions, solids, _ = scene_polygons(scene)
     _water_check(scene, regions)
     _support_check(scene, regions, solids)
@@ -227,7 +263,7 @@ def scene_warnings(scene):
                    f"speed max(u_max, sqrt(g d)) = {expected:.3g} m/s (eq. 2): Mach above "
                    f"{1 / MACH_FACTOR:g}, density errors above {100 / MACH_FACTOR ** 2:g} %")
     wm = scene["wavemaker"]
-    if wm["type"] != "none":
+    if wm["type"] == "piston" or (wm["type"] == "file" and wm["height"] > 0 and wm["period"] > 0):
         out += [f"wavemaker: {w}" for w in validity_warnings(
             wm["height"], wm["period"], scene["water"]["depth"], max(wm["order"], wm["theory"]),
             phys["g"])]

@@ -220,7 +220,12 @@ SCHEMA = {
         "omega": (_num(), 0.0, "1/s", "rotation: angular velocity of a rigid rotation about the fluid's centroid"),
     },
     "wavemaker": {
-        "type": (_choice("none", "piston"), "none", "", "piston: the solid named by wavemaker.solid moves"),
+        "type": (_choice("none", "piston", "file"), "none", "",
+                 "piston: the solid named by wavemaker.solid moves with the stroke for a target "
+                 "wave; file: it moves as wavemaker.file prescribes"),
+        "file": (_str, "", "", "file: paddle displacement X(t), two columns t (s), X (m) (CSV or "
+                               "whitespace; '#' comments and one header line allowed), relative "
+                               "to the current folder; a natural cubic spline gives X, U and A"),
         "solid": (_str, "paddle", "", "name of the [[solid]] that is the piston"),
         "height": (_num(0.0), 0.0, "m", "target wave height H"),
         "period": (_num(0.0), 0.0, "s", "wave period T"),
@@ -228,7 +233,8 @@ SCHEMA = {
         "second_order": (_choice("madsen", "full"), "madsen", "",
                          "order 2: Madsen's (1971) correction, or the full second-order theory "
                          "with the evanescent modes (psph.waves.PistonSecondOrder)"),
-        "ramp": (_num(0.0), 0.0, "s", "duration of the start-up ramp (0: one period)"),
+        "ramp": (_num(0.0), 0.0, "s", "duration of the start-up ramp (piston, 0: one period; "
+                                      "file, 0: none)"),
         "theory": (_num(1, 3, integer=True), 3, "", "Stokes order of the target wave (reports and warnings)"),
         "gain": (_num(0.0, 2.0, lo_open=True), 1.0, "",
                  "stroke = gain x the stroke for height H (a flume calibration; 1: Biesel and "
@@ -373,14 +379,17 @@ def resolve(raw):
     if dup:
         raise SceneError(f"gauge.name: duplicate gauge names {sorted(dup)}")
     wm = scene["wavemaker"]
-    if wm["type"] == "piston":
+    if wm["type"] in ("piston", "file"):
         names = [s_["name"] for s_ in scene["solid"]]
         if names.count(wm["solid"]) != 1:
             raise SceneError(f"wavemaker.solid = {wm['solid']!r}: must name exactly one [[solid]] "
                              f"(solid names: {', '.join(map(repr, names))})")
+    if wm["type"] == "piston":
         for key in ("height", "period"):
             if not wm[key] > 0:
                 raise SceneError(f"wavemaker.{key} = {wm[key]!r}: must be > 0 for a piston")
+    if wm["type"] == "file" and not wm["file"]:
+        raise SceneError("wavemaker.file: required with wavemaker.type = 'file' (a file of t, X)")
     dx = scene["numerics"]["dx"]
     for i, f in enumerate(scene["fluid"]):
         if f["type"] == "rectangle":

@@ -29,7 +29,7 @@ from .parallel.halo import SlabNeighbours
 from .parallel.reducer import Reducer, world
 from .structures import fluid_entries, solid_entries
 from .sanity import check_scene
-from .waves import PistonSignal
+from .waves import PistonFile, PistonSignal
 
 
 class SimulationError(RuntimeError):
@@ -72,8 +72,28 @@ def scene_hash(scene):
     for (section, key), neutral in _HASH_NEUTRAL.items():
         if section in core and core[section].get(key) == neutral:
             core[section] = {k: v for k, v in core[section].items() if k != key}
+    if scene["wavemaker"]["type"] == "file":
+        # the paddle's motion is the file's content, not its name
+        try:
+            digest = hashlib.sha256(open(scene["wavemaker"]["file"], "rb").read()).hexdigest()
+        except OSError:
+            digest = None
+        core["wavemaker"] = dict(core["wavemaker"], file_sha256=digest)
     text = json.dumps(core, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def piston_motion(scene):
+    """The wavemaker's motion: X, U, A at a time (:class:`psph.waves.PistonSignal` for a
+    target wave, :class:`psph.waves.PistonFile` for a displacement file)."""
+    wm = scene["wavemaker"]
+    if wm["type"] == "file":
+        from .io.output import read_stroke
+        t, x = read_stroke(wm["file"])
+        return PistonFile(t, x, ramp=wm["ramp"])
+    return PistonSignal(wm["gain"] * wm["height"], wm["period"], scene["water"]["depth"],
+                        order=wm["order"], ramp=wm["ramp"] or None, g=scene["physics"]["g"],
+                        second_order=wm["second_order"])
 
 
 def beta_field(scene, x, z, structure_segments, h):
@@ -157,14 +177,11 @@ class Simulation:
         wm = scene["wavemaker"]
         self.piston = None
         self.piston_index = None
-        if wm["type"] == "piston":
+        if wm["type"] in ("piston", "file"):
             self.piston_index = [s_["name"] for s_ in scene["solid"]].index(wm["solid"])
-            self.piston = PistonSignal(wm["gain"] * wm["height"], wm["period"],
-                                       scene["water"]["depth"], order=wm["order"],
-                                       ramp=wm["ramp"] or None, g=self.g,
-                                       second_order=wm["second_order"])
+            self.piston = piston_motion(scene)
         self.piston_x = 0.0
-        stroke = abs(self.piston.A1) + abs(self.piston.A2) if self.piston is not None else 0.0
+        stroke = self.piston.stroke if self.piston is not None else 0.0
         self.boundaries = Boundaries(self.solids, self.wet_box, self.dx, self.h,
                                      piston_index=self.piston_index, stroke=stroke)
         damp = scene["damping"]

@@ -156,7 +156,7 @@ def m0hf_ratio(run_dir, gauges=(), window=None):
     scene = json.loads((run_dir / "summary.json").read_text())["resolved_scene"]
     t, cols = analysis.read_gauges(run_dir / "gauges.csv")
     sel = _window(t, window)
-    if scene["wavemaker"]["type"] != "none":
+    if scene["wavemaker"]["type"] != "none" and scene["wavemaker"]["period"] > 0:
         fp = 1.0 / scene["wavemaker"]["period"]
     elif scene["initial"]["type"] == "standing_wave":
         fp = analysis.standing_wave_theory(scene)[2] / (2 * math.pi)

@@ -205,6 +205,7 @@ class PistonSignal:
         elif order >= 2:
             self.A2 = madsen_second_harmonic(H, T, h, g)
         self.t_ramp = T if ramp is None else ramp
+        self.stroke = abs(self.A1) + math.hypot(self.A2, self.B2)  # largest excursion bound
 
     def _ramp(self, t):
         if self.t_ramp <= 0 or t >= self.t_ramp:
@@ -223,6 +224,71 @@ class PistonSignal:
         df = w * (self.A1 * c1 + 2 * (self.A2 * c2 - self.B2 * s2))
         d2f = -w * w * (self.A1 * s1 + 4 * (self.A2 * s2 + self.B2 * c2))
         r, dr, d2r = self._ramp(t)
+        return r * f, dr * f + r * df, d2r * f + 2 * dr * df + r * d2f
+
+
+class PistonFile:
+    """A prescribed paddle displacement from samples (t_i, X_i): a natural cubic spline.
+
+    X, U = dX/dt and A = d2X/dt2 are the spline and its exact derivatives (continuous up to
+    A), so the piston's ghosts move as smoothly as the samples allow; before the first
+    sample the paddle rests at X_0, after the last it rests at X_n.  An optional ramp
+    r(t) = (1 - cos(pi t / t_ramp)) / 2 multiplies X as for :class:`PistonSignal`.
+    A cubic spline's interpolation error is (5/384) dt^4 max|d4X/dt4| for X and O(dt^3)
+    for U away from the ends (the natural end condition A = 0 suits a paddle at rest).
+    """
+
+    def __init__(self, t, x, ramp=0.0):
+        t = np.asarray(t, dtype=np.float64)
+        x = np.asarray(x, dtype=np.float64)
+        self.t, self.x = t, x
+        self.t_ramp = ramp
+        n = len(t)
+        h = np.diff(t)
+        # second derivatives M_i: natural spline (M_0 = M_n-1 = 0), tridiagonal system
+        a = np.zeros(n)
+        b = np.ones(n)
+        c = np.zeros(n)
+        r = np.zeros(n)
+        a[1:-1] = h[:-1] / 6.0
+        b[1:-1] = (h[:-1] + h[1:]) / 3.0
+        c[1:-1] = h[1:] / 6.0
+        r[1:-1] = (x[2:] - x[1:-1]) / h[1:] - (x[1:-1] - x[:-2]) / h[:-1]
+        for i in range(1, n):  # Thomas algorithm
+            m = a[i] / b[i - 1]
+            b[i] -= m * c[i - 1]
+            r[i] -= m * r[i - 1]
+        M = np.zeros(n)
+        M[-1] = r[-1] / b[-1]
+        for i in range(n - 2, -1, -1):
+            M[i] = (r[i] - c[i] * M[i + 1]) / b[i]
+        self.M = M
+        self.stroke = float(np.max(np.abs(x)))
+
+    def _spline(self, t):
+        ts, xs, M = self.t, self.x, self.M
+        if t <= ts[0]:
+            return xs[0], 0.0, 0.0
+        if t >= ts[-1]:
+            return xs[-1], 0.0, 0.0
+        i = int(np.searchsorted(ts, t, side="right")) - 1
+        h = ts[i + 1] - ts[i]
+        A = (ts[i + 1] - t) / h
+        B = 1.0 - A
+        X = A * xs[i] + B * xs[i + 1] + ((A ** 3 - A) * M[i] + (B ** 3 - B) * M[i + 1]) * h * h / 6
+        U = (xs[i + 1] - xs[i]) / h + ((1 - 3 * A * A) * M[i] + (3 * B * B - 1) * M[i + 1]) * h / 6
+        return X, U, A * M[i] + B * M[i + 1]
+
+    def __call__(self, t):
+        """(X, U, A): displacement, velocity, acceleration of the piston at time t."""
+        f, df, d2f = self._spline(t)
+        if self.t_ramp <= 0 or t >= self.t_ramp:
+            return f, df, d2f
+        if t <= 0:
+            return 0.0, 0.0, 0.0
+        c = math.pi / self.t_ramp
+        r, dr, d2r = (0.5 * (1 - math.cos(c * t)), 0.5 * c * math.sin(c * t),
+                      0.5 * c * c * math.cos(c * t))
         return r * f, dr * f + r * df, d2r * f + 2 * dr * df + r * d2f
 
 

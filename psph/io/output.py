@@ -1,6 +1,7 @@
 """Run files written by rank 0: ``summary.json`` (atomic) and ``gauges.csv`` (streamed)."""
 import errno
 import json
+import math
 import os
 import re
 import shutil
@@ -196,3 +197,41 @@ class GaugeWriter:
                 os.truncate(self.path, self.good)
             except OSError:
                 pass
+
+
+def read_stroke(path):
+    """A paddle displacement file: ``(t, X)`` arrays from two columns (comma or whitespace
+    separated; blank lines, ``#`` comments and one header line before the data allowed).
+
+    Raises ValueError with the line number for a line that is not two finite numbers, a time
+    that does not increase, or fewer than 4 samples.
+    """
+    import numpy as np
+    t, x = [], []
+    header_done = False
+    with open(path) as fh:
+        for no, line in enumerate(fh, start=1):
+            text = line.split("#", 1)[0].strip()
+            if not text:
+                continue
+            parts = [p for p in re.split(r"[,;\s]+", text) if p]
+            try:
+                vals = [float(p) for p in parts]
+            except ValueError:
+                if not header_done and not t:
+                    header_done = True  # the header line
+                    continue
+                raise ValueError(f"line {no}: {text[:60]!r} is not two numbers t, X") from None
+            header_done = True
+            if len(vals) != 2:
+                raise ValueError(f"line {no}: {len(vals)} columns, expected 2 (t, X)")
+            if not all(map(math.isfinite, vals)):
+                raise ValueError(f"line {no}: {text[:60]!r} is not finite")
+            if t and not vals[0] > t[-1]:
+                raise ValueError(f"line {no}: t = {vals[0]!r} s does not come after the previous "
+                                 f"t = {t[-1]!r} s (times must increase)")
+            t.append(vals[0])
+            x.append(vals[1])
+    if len(t) < 4:
+        raise ValueError(f"{len(t)} samples, at least 4 needed")
+    return np.array(t), np.array(x)

@@ -1,0 +1,95 @@
+"""Paddle motion from a file (wavemaker.type = "file"): the spline, a run, bad files."""
+import numpy as np
+import pytest
+
+from psph import cli
+from psph import scene as S
+from psph.simulation import Simulation, piston_motion
+from psph.waves import PistonFile
+
+
+def _stroke_file(path, dt=1e-3, t_end=10.0):
+    """The shipped small breakwater's stroke (Madsen second order, one-period ramp) sampled
+    every dt, written as a CSV with a header: what a laboratory's paddle record looks like."""
+    _, sc = S.load("vertical_breakwater_small")
+    sig = piston_motion(sc)
+    t = np.arange(0.0, t_end + dt, dt)
+    with open(path, "w") as fh:
+        fh.write("t_s,x_m\n")
+        for ti in t:
+            fh.write(f"{float(ti)!r},{float(sig(ti)[0])!r}\n")
+    return sig
+
+
+def test_spline_reproduces_the_analytic_stroke(tmp_path):
+    """Sampled every 1 ms, the spline gives X, U, A of the analytic stroke within 1e-10,
+    1e-7 and 1e-4 of their largest values (measured 1.6e-11, 6.2e-9, 7.5e-6: the cubic
+    spline's dt^4, dt^3 and dt^2 errors)."""
+    sig = _stroke_file(tmp_path / "stroke.csv")
+    from psph.io.output import read_stroke
+    f = PistonFile(*read_stroke(tmp_path / "stroke.csv"))
+    q = np.random.default_rng(0).uniform(0.0, 9.5, 2000)
+    a = np.array([sig(t) for t in q])
+    b = np.array([f(t) for t in q])
+    err = np.abs(a - b).max(axis=0) / np.abs(a).max(axis=0)
+    assert err[0] < 1e-10 and err[1] < 1e-7 and err[2] < 1e-4, err
+    assert f(-1.0) == (0.0, 0.0, 0.0) and f(20.0)[1:] == (0.0, 0.0)
+
+
+def test_a_run_from_the_file_reproduces_the_regular_wave_run(tmp_path):
+    """200 steps (0.2 s, the paddle moving) of the small breakwater driven by the file of its
+    own stroke: time, particles and gauges agree with the analytic-stroke run to 1e-9 of
+    their scales (the spline's error, not round-off: the sampled stroke is not the sine it
+    came from)."""
+    _stroke_file(tmp_path / "stroke.csv")
+    base = ["time.t_end=10", "output.gauge_dt=0"]
+    runs = {}
+    for kind, sets in (("signal", []), ("file", ["wavemaker.type=file",
+                                                  f"wavemaker.file={tmp_path / 'stroke.csv'}"])):
+        _, sc = S.load("vertical_breakwater_small", base + sets)
+        sim = Simulation(sc)
+        ps = []
+        for _ in range(200):
+            s = sim.step()
+            ps.append(sim.sample_gauges(s))
+        runs[kind] = (sim, np.array(ps))
+    (a, pa), (b, pb) = runs["signal"], runs["file"]
+    assert a.t == pytest.approx(b.t, rel=1e-9) and a.t > 0.15
+    assert np.abs(a.x - b.x).max() < 1e-9 * a.dx
+    assert np.abs(a.u - b.u).max() < 1e-9 * a.c0
+    assert np.abs(a.rho - b.rho).max() < 1e-9 * a.rho0
+    # gauges at or below the SWL; one above it (profile:z1.1) sits at the water's edge, where
+    # the wet/dry decision of the gauge flips on differences of 1e-13 m (0 Pa against 141 Pa
+    # at step 195 when this was written): a discontinuity of the gauge, not of the paddle
+    wet = [i for i, n in enumerate(a.gauges.names) if float(n.rsplit(":z", 1)[1]) <= 1.0]
+    assert np.abs(pa[:, wet] - pb[:, wet]).max() < 1e-9 * np.abs(pa).max()
+
+
+@pytest.mark.parametrize("text, expect", [
+    ("t,x\n0,0\n0.1,0.001\n0.05,0.002\n0.2,0\n", "line 4: t = 0.05 s does not come after"),
+    ("0 0\n0.1 nan\n0.2 0\n0.3 0\n", "line 2: '0.1 nan' is not finite"),
+    ("# stroke\nt x\n0 0\n0.1 0.001\nabc def\n0.3 0\n", "line 5: 'abc def' is not two numbers"),
+    ("0,0,1\n", "line 1: 3 columns"),
+    ("0,0\n0.1,0\n", "2 samples, at least 4 needed"),
+    ("0,0\n0.1,0\n0.2,0\n0.3,0\n", "ends at t = 0.3 s, before time.t_end = 9.5 s"),
+    ("0.5,0\n5,0\n8,0\n10,0\n", "starts at t = 0.5 s"),
+    ("0,0.01\n5,0\n8,0\n10,0\n", "X(0) = 0.01 m"),
+])
+def test_bad_stroke_files_are_refused_naming_the_line(tmp_path, capsys, text, expect):
+    path = tmp_path / "bad.csv"
+    path.write_text(text)
+    code = cli.main(["check", "vertical_breakwater_small", "--set", "wavemaker.type=file",
+                     "--set", f"wavemaker.file={path}"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 1 and len(err) == 1 and "wavemaker.file" in err[0] and expect in err[0], err
+
+
+def test_missing_stroke_file_and_missing_key(tmp_path, capsys):
+    for sets, expect in ((["wavemaker.type=file"], "wavemaker.file: required"),
+                         (["wavemaker.type=file", f"wavemaker.file={tmp_path / 'none.csv'}"],
+                          "no such file"),
+                         (["wavemaker.type=file", f"wavemaker.file={tmp_path}"], "is a directory")):
+        code = cli.main(["check", "vertical_breakwater_small"] + [a for s in sets
+                                                                   for a in ("--set", s)])
+        err = capsys.readouterr().err.strip().splitlines()
+        assert code == 1 and len(err) == 1 and expect in err[0], err
