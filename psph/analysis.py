@@ -424,3 +424,39 @@ def period_drift(t, y, omega_guess, periods_per_window=10):
             periods.append(2 * math.pi / fit["omega"])
         t0 += span
     return np.array(centres), np.array(periods)
+
+
+def sea_state(t, eta, f_min=None, smooth=8):
+    """Statistics of a surface-elevation record (uniform samples): the spectral height
+    Hm0 = 4 sqrt(m0), the peak period Tp (of the periodogram averaged over ``smooth``
+    neighbouring bins), the mean period T_m01 = m0 / m1 (moments m_k = sum f^k S df over
+    f >= f_min, default the record's lowest resolved frequency), and H_1/3, the mean of the
+    highest third of the zero-down-crossing wave heights.  The spectrum is the plain
+    (boxcar) one-sided periodogram, S = 2 |FFT|^2 dt / n, whose sum S df is the record's
+    variance (Parseval): m0 needs no window correction.  Returns a dict, and (f, S).
+    """
+    t = np.asarray(t, dtype=np.float64)
+    eta = np.asarray(eta, dtype=np.float64) - np.mean(eta)
+    n_s = len(eta)
+    dt = (t[-1] - t[0]) / max(n_s - 1, 1)
+    S = 2.0 * np.abs(np.fft.rfft(eta)) ** 2 * dt / n_s
+    S[0] *= 0.5
+    if n_s % 2 == 0:
+        S[-1] *= 0.5
+    f = np.fft.rfftfreq(n_s, dt)
+    f_min = f[1] if f_min is None else f_min
+    band = f >= f_min
+    df = f[1] - f[0]
+    m0 = float(np.sum(S[band]) * df)
+    m1 = float(np.sum(S[band] * f[band]) * df)
+    n = max(int(smooth), 1)
+    k = (len(S) // n) * n
+    Sb = S[:k].reshape(-1, n).mean(axis=1)
+    fb = f[:k].reshape(-1, n).mean(axis=1)
+    keep = fb >= f_min
+    tp = 1.0 / fb[keep][int(np.argmax(Sb[keep]))] if keep.any() else float("nan")
+    down = np.flatnonzero((eta[:-1] > 0) & (eta[1:] <= 0))
+    heights = np.array([eta[a:b].max() - eta[a:b].min() for a, b in zip(down[:-1], down[1:])])
+    h13 = float(np.mean(np.sort(heights)[::-1][:max(len(heights) // 3, 1)])) if len(heights) else float("nan")
+    return {"Hm0": float(4.0 * math.sqrt(m0)), "Tp": float(tp), "Tm01": float(m0 / m1),
+            "H13": h13, "waves": int(len(heights))}, (f, S)

@@ -210,6 +210,8 @@ def _run(comm, path, scene, out_dir, threads, progress, restart=None):
     # the scene and the checkpoint are good: from here on the run writes files
     _on_rank0(comm, make_out_dir, out_dir)
     reserve = _on_rank0(comm, SpaceReserve, out_dir)
+    if rank == 0 and scene["wavemaker"]["type"] == "irregular" and restart is None:
+        write_wavemaker_spectrum(out_dir / "wavemaker_spectrum.csv", sim.piston)
     progress.update(steps=sim.step_count, t_end=sim.t)
     driver = choose_driver(out["hdf5_driver"], comm)
     t_resume = sim.t if restart is not None else None
@@ -386,6 +388,17 @@ def _run(comm, path, scene, out_dir, threads, progress, restart=None):
                   f"mass drift {summ['mass_drift']:.2e}, output {100 * summ['output_share']:.1f} %",
                   flush=True)
     return code
+
+
+def write_wavemaker_spectrum(path, piston):
+    """The generated sea's components (docs/output.md): f (Hz), the target S (m^2/Hz), the
+    elevation amplitude a and stroke amplitude b (m) and the phase (rad) of each."""
+    import csv
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["f", "S", "a", "stroke", "phase"])
+        for row in zip(piston.f, piston.S, piston.a, piston.b, piston.phase):
+            w.writerow([repr(float(v)) for v in row])
 
 
 def snapshot_fields(sim):

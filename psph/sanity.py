@@ -187,6 +187,10 @@ def _water_check(scene, regions):
     if wm["type"] == "piston" and wm["height"] >= d:
         raise SceneError(f"wavemaker.height = {wm['height']:g}: must be below water.depth = "
                          f"{d:g} (a wave breaks at about 0.8 d)")
+    if wm["type"] == "irregular" and wm["hs"] >= 0.5 * d:
+        raise SceneError(f"wavemaker.hs = {wm['hs']:g}: must be below half of water.depth = "
+                         f"{d:g} (the highest waves of a sea reach about 2 Hs, and break at "
+                         f"about 0.8 d)")
     if scene["physics"]["g"] <= 0:
         return []
     swl = scene["water"]["bed"] + d
@@ -267,6 +271,9 @@ def scene_warnings(scene):
         out += [f"wavemaker: {w}" for w in validity_warnings(
             wm["height"], wm["period"], scene["water"]["depth"], max(wm["order"], wm["theory"]),
             phys["g"])]
+    if wm["type"] == "irregular":
+        out += [f"wavemaker (Hs, Tp): {w}" for w in validity_warnings(
+            wm["hs"], wm["tp"], scene["water"]["depth"], 1, phys["g"])]
     regions, solids, _ = scene_polygons(scene)
     out += _water_check(scene, regions)
     out += _support_check(scene, regions, solids)

@@ -220,9 +220,10 @@ SCHEMA = {
         "omega": (_num(), 0.0, "1/s", "rotation: angular velocity of a rigid rotation about the fluid's centroid"),
     },
     "wavemaker": {
-        "type": (_choice("none", "piston", "file"), "none", "",
+        "type": (_choice("none", "piston", "file", "irregular"), "none", "",
                  "piston: the solid named by wavemaker.solid moves with the stroke for a target "
-                 "wave; file: it moves as wavemaker.file prescribes"),
+                 "wave; file: it moves as wavemaker.file prescribes; irregular: first-order "
+                 "stroke of a JONSWAP sea (hs, tp, gamma, seed, components)"),
         "file": (_str, "", "", "file: paddle displacement X(t), two columns t (s), X (m) (CSV or "
                                "whitespace; '#' comments and one header line allowed), relative "
                                "to the current folder; a natural cubic spline gives X, U and A"),
@@ -234,7 +235,13 @@ SCHEMA = {
                          "order 2: Madsen's (1971) correction, or the full second-order theory "
                          "with the evanescent modes (psph.waves.PistonSecondOrder)"),
         "ramp": (_num(0.0), 0.0, "s", "duration of the start-up ramp (piston, 0: one period; "
-                                      "file, 0: none)"),
+                                      "file, 0: none; irregular, 0: 2 tp)"),
+        "hs": (_num(0.0), 0.0, "m", "irregular: significant height Hm0 of the target spectrum"),
+        "tp": (_num(0.0), 0.0, "s", "irregular: peak period"),
+        "gamma": (_num(1.0, 20.0), 3.3, "", "irregular: JONSWAP peak enhancement (1: Pierson-Moskowitz)"),
+        "seed": (_num(0, integer=True), 0, "", "irregular: seed of the random phases"),
+        "components": (_num(1, 10000, integer=True), 200, "",
+                       "irregular: number of equally spaced components in 0.5-3 fp"),
         "theory": (_num(1, 3, integer=True), 3, "", "Stokes order of the target wave (reports and warnings)"),
         "gain": (_num(0.0, 2.0, lo_open=True), 1.0, "",
                  "stroke = gain x the stroke for height H (a flume calibration; 1: Biesel and "
@@ -379,7 +386,7 @@ def resolve(raw):
     if dup:
         raise SceneError(f"gauge.name: duplicate gauge names {sorted(dup)}")
     wm = scene["wavemaker"]
-    if wm["type"] in ("piston", "file"):
+    if wm["type"] in ("piston", "file", "irregular"):
         names = [s_["name"] for s_ in scene["solid"]]
         if names.count(wm["solid"]) != 1:
             raise SceneError(f"wavemaker.solid = {wm['solid']!r}: must name exactly one [[solid]] "
@@ -388,6 +395,10 @@ def resolve(raw):
         for key in ("height", "period"):
             if not wm[key] > 0:
                 raise SceneError(f"wavemaker.{key} = {wm[key]!r}: must be > 0 for a piston")
+    if wm["type"] == "irregular":
+        for key in ("hs", "tp"):
+            if not wm[key] > 0:
+                raise SceneError(f"wavemaker.{key} = {wm[key]!r}: must be > 0 for an irregular sea")
     if wm["type"] == "file" and not wm["file"]:
         raise SceneError("wavemaker.file: required with wavemaker.type = 'file' (a file of t, X)")
     dx = scene["numerics"]["dx"]

@@ -29,7 +29,7 @@ from .parallel.halo import SlabNeighbours
 from .parallel.reducer import Reducer, world
 from .structures import fluid_entries, solid_entries
 from .sanity import check_scene
-from .waves import PistonFile, PistonSignal
+from .waves import IrregularPiston, PistonFile, PistonSignal
 
 
 class SimulationError(RuntimeError):
@@ -85,12 +85,17 @@ def scene_hash(scene):
 
 def piston_motion(scene):
     """The wavemaker's motion: X, U, A at a time (:class:`psph.waves.PistonSignal` for a
-    target wave, :class:`psph.waves.PistonFile` for a displacement file)."""
+    target wave, :class:`psph.waves.PistonFile` for a displacement file,
+    :class:`psph.waves.IrregularPiston` for an irregular sea)."""
     wm = scene["wavemaker"]
     if wm["type"] == "file":
         from .io.output import read_stroke
         t, x = read_stroke(wm["file"])
         return PistonFile(t, x, ramp=wm["ramp"])
+    if wm["type"] == "irregular":
+        return IrregularPiston(wm["hs"], wm["tp"], scene["water"]["depth"], gamma=wm["gamma"],
+                               seed=wm["seed"], components=wm["components"],
+                               ramp=wm["ramp"] or None, g=scene["physics"]["g"])
     return PistonSignal(wm["gain"] * wm["height"], wm["period"], scene["water"]["depth"],
                         order=wm["order"], ramp=wm["ramp"] or None, g=scene["physics"]["g"],
                         second_order=wm["second_order"])
@@ -177,7 +182,7 @@ class Simulation:
         wm = scene["wavemaker"]
         self.piston = None
         self.piston_index = None
-        if wm["type"] in ("piston", "file"):
+        if wm["type"] != "none":
             self.piston_index = [s_["name"] for s_ in scene["solid"]].index(wm["solid"])
             self.piston = piston_motion(scene)
         self.piston_x = 0.0

@@ -93,3 +93,50 @@ def test_missing_stroke_file_and_missing_key(tmp_path, capsys):
                                                                    for a in ("--set", s)])
         err = capsys.readouterr().err.strip().splitlines()
         assert code == 1 and len(err) == 1 and expect in err[0], err
+
+
+# ---------------------------------------------------------------------------- irregular seas
+def test_jonswap_sea_statistics_come_back_from_its_own_record():
+    """The linear elevation of a JONSWAP sea (Hs = 0.05 m, Tp = 1.2 s, gamma = 3.3, 400
+    components, one repeat period 1/df = 192 s sampled at 50 Hz): sea_state gives Hm0
+    within 1e-4, T_m01 within 1e-3 of the components' m0/m1, and Tp within one smoothed
+    bin (8 df = 0.042 Hz) of 1.2 s."""
+    from psph import analysis
+    from psph.waves import IrregularPiston
+    ip = IrregularPiston(0.05, 1.2, 0.4, gamma=3.3, seed=1, components=400)
+    t = np.arange(0.0, 1.0 / ip.df, 0.02)
+    st, _ = analysis.sea_state(t, ip.eta_linear(t))
+    m0, m1 = np.sum(ip.S * ip.df), np.sum(ip.S * ip.f * ip.df)
+    assert st["Hm0"] == pytest.approx(0.05, rel=1e-4)
+    assert st["Tm01"] == pytest.approx(m0 / m1, rel=1e-3)
+    assert abs(1.0 / st["Tp"] - 1.0 / 1.2) <= 8 * ip.df
+    assert 0.85 < st["H13"] / st["Hm0"] < 1.05 and st["waves"] > 150
+
+
+def test_irregular_stroke_derivatives_and_spectrum_shape():
+    from psph.waves import IrregularPiston, jonswap
+    ip = IrregularPiston(0.05, 1.2, 0.4, seed=3, components=100)
+    for t in (0.7, 3.1, 17.2):  # inside the 2.4 s ramp and after it
+        e = 1e-5
+        X0, U0, A0 = ip(t)
+        assert (ip(t + e)[0] - ip(t - e)[0]) / (2 * e) == pytest.approx(U0, rel=1e-6, abs=1e-9)
+        assert (ip(t + e)[1] - ip(t - e)[1]) / (2 * e) == pytest.approx(A0, rel=1e-5, abs=1e-8)
+    f = np.linspace(0.05, 3.0, 3000)
+    pm = jonswap(f, 0.1, 2.0, gamma=1.0)
+    assert np.trapezoid(pm, f) == pytest.approx(0.1 ** 2 / 16, rel=1e-9)
+    assert abs(f[np.argmax(pm)] - 0.5) < 2e-3
+    assert np.max(jonswap(f, 0.1, 2.0, 3.3)) / np.max(pm) > 2.0  # the peak enhancement
+
+
+def test_irregular_run_writes_the_generated_spectrum(tmp_path):
+    out = tmp_path / "irr"
+    code = cli.main(["run", "vertical_breakwater_small", "--out", str(out),
+                     "--set", "wavemaker.type=irregular", "--set", "wavemaker.hs=0.04",
+                     "--set", "wavemaker.tp=1.2", "--set", "wavemaker.components=50",
+                     "--set", "time.max_steps=5", "--set", "output.particles=false"])
+    assert code == 0
+    data = np.loadtxt(out / "wavemaker_spectrum.csv", delimiter=",", skiprows=1)
+    assert data.shape == (50, 5)
+    df = data[1, 0] - data[0, 0]
+    assert 4 * np.sqrt(np.sum(data[:, 1]) * df) == pytest.approx(0.04, rel=1e-9)
+    assert np.allclose(data[:, 2], np.sqrt(2 * data[:, 1] * df))
