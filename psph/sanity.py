@@ -238,11 +238,25 @@ def _stroke_check(scene):
                          f"at X = 0 (where its solid is drawn), or give wavemaker.ramp > 0")
 
 
+def _absorption_check(scene):
+    wm = scene["wavemaker"]
+    if wm["absorption"] == "none":
+        return
+    _, solids, _ = scene_polygons(scene)
+    names = [s_["name"] for s_ in structures.solid_entries(scene)]
+    face = float(solids[names.index(wm["solid"])][:, 0].max())
+    g = next(g for g in scene["gauge"] if g["name"] == wm["absorption_gauge"])
+    if not g["x"] > face:
+        raise SceneError(f"wavemaker.absorption_gauge = {g['name']!r}: at x = {g['x']:g} m, not "
+                         f"in front of the paddle's face at x = {face:g} m")
+
+
 def check_scene(scene, ranks=1):
     """Refuse (SceneError, one line naming the key) a resolved scene that cannot mean
     anything or that this machine cannot hold; cheap, and before any large allocation."""
     _size_check(scene, ranks)
     _stroke_check(scene)
+    _absorption_check(scene)
     regions, solids, _ = scene_polygons(scene)
     _water_check(scene, regions)
     _support_check(scene, regions, solids)

@@ -236,6 +236,10 @@ SCHEMA = {
                          "with the evanescent modes (psph.waves.PistonSecondOrder)"),
         "ramp": (_num(0.0), 0.0, "s", "duration of the start-up ramp (piston, 0: one period; "
                                       "file, 0: none; irregular, 0: 2 tp)"),
+        "absorption": (_choice("none", "linear"), "none", "",
+                       "piston: active absorption of reflected waves (docs/model.md, Wavemaker)"),
+        "absorption_gauge": (_str, "", "", "absorption: the [[gauge]] of type wave, in front of "
+                                           "the paddle, that measures the elevation"),
         "hs": (_num(0.0), 0.0, "m", "irregular: significant height Hm0 of the target spectrum"),
         "tp": (_num(0.0), 0.0, "s", "irregular: peak period"),
         "gamma": (_num(1.0, 20.0), 3.3, "", "irregular: JONSWAP peak enhancement (1: Pierson-Moskowitz)"),
@@ -395,6 +399,15 @@ def resolve(raw):
         for key in ("height", "period"):
             if not wm[key] > 0:
                 raise SceneError(f"wavemaker.{key} = {wm[key]!r}: must be > 0 for a piston")
+    if wm["absorption"] != "none":
+        if wm["type"] != "piston":
+            raise SceneError(f"wavemaker.absorption = {wm['absorption']!r}: only with "
+                             f"wavemaker.type = 'piston' (the target wave is what it keeps)")
+        waves_ = [g["name"] for g in scene["gauge"] if g["type"] == "wave"]
+        if wm["absorption_gauge"] not in waves_:
+            raise SceneError(f"wavemaker.absorption_gauge = {wm['absorption_gauge']!r}: must "
+                             f"name a [[gauge]] of type 'wave' (wave gauges: "
+                             f"{', '.join(map(repr, waves_)) or 'none'})")
     if wm["type"] == "irregular":
         for key in ("hs", "tp"):
             if not wm[key] > 0:

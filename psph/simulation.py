@@ -9,6 +9,7 @@ Each evaluation of M bins fluid and ghosts into cells, fills the ghosts from the
 and gathers the pair sums (:mod:`psph.kernels`).  The loop never asks how many ranks there are:
 global quantities go through :class:`psph.parallel.reducer.Reducer`.
 """
+import json
 import math
 import sys
 import time
@@ -29,7 +30,7 @@ from .parallel.halo import SlabNeighbours
 from .parallel.reducer import Reducer, world
 from .structures import fluid_entries, solid_entries
 from .sanity import check_scene
-from .waves import IrregularPiston, PistonFile, PistonSignal
+from .waves import AbsorbingPiston, IrregularPiston, PistonFile, PistonSignal
 
 
 class SimulationError(RuntimeError):
@@ -182,9 +183,17 @@ class Simulation:
         wm = scene["wavemaker"]
         self.piston = None
         self.piston_index = None
+        self.absorber = None
+        self.absorber_gauge = None
         if wm["type"] != "none":
             self.piston_index = [s_["name"] for s_ in scene["solid"]].index(wm["solid"])
             self.piston = piston_motion(scene)
+            if wm["absorption"] == "linear":
+                face = float(self.solids[self.piston_index][:, 0].max())
+                gauge = next(g for g in scene["gauge"] if g["name"] == wm["absorption_gauge"])
+                self.piston = self.absorber = AbsorbingPiston(
+                    self.piston, wm["period"], scene["water"]["depth"], gauge["x"] - face,
+                    g=self.g)
         self.piston_x = 0.0
         stroke = self.piston.stroke if self.piston is not None else 0.0
         self.boundaries = Boundaries(self.solids, self.wet_box, self.dx, self.h,
@@ -226,6 +235,8 @@ class Simulation:
             self._restore(*restart)
         self._build_local()
         self.gauges = Gauges(scene, self.dx)
+        if self.absorber is not None:
+            self.absorber_gauge = self.gauges.wave_names.index(wm["absorption_gauge"])
         self.gauge_view = self.boundaries.gauge_anchors(*self.gauges.query_points())
         self.eta_sample = np.zeros(len(self.gauges.wave_x))  # last wave-gauge sample (m)
         # last fluid velocity (u, w) at the velocity gauges (m/s)
@@ -261,6 +272,8 @@ class Simulation:
         if self.reducer.rank == 0:
             self.wall_returns = int(state.get("wall_returns", 0))
             self.escaped = int(state.get("escaped", 0))
+        if self.absorber is not None and "absorber" in state:
+            self.absorber.set_state(json.loads(state["absorber"]))
 
     def checkpoint_state(self):
         """``(state, particles)`` for :func:`psph.io.hdf5.write_checkpoint`."""
@@ -269,6 +282,8 @@ class Simulation:
                  "ranks": self.reducer.size, "piston_x": self.piston_x,
                  "wall_returns": self.reducer.sum(self.wall_returns),
                  "escaped": self.reducer.sum(self.escaped)}
+        if self.absorber is not None:
+            state["absorber"] = json.dumps(self.absorber.state())
         parts = {"id": self.id}
         for name in self.PARTICLE_FIELDS:
             parts[name] = getattr(self, name)
@@ -857,12 +872,16 @@ def run_loop(sim, t_end, on_gauges=None, on_progress=None, progress_s=5.0, gauge
     steps0 = sim.step_count
     t_sim0 = sim.t  # a restarted run's ETA counts only the time simulated since it began
     while sim.t < t_end * (1 - 1e-12):
-        want = on_gauges is not None and sim.t >= next_gauge - 1e-12
+        want = ((on_gauges is not None or sim.absorber is not None)
+                and sim.t >= next_gauge - 1e-12)
         s = sim.step(t_stop=t_end)
         if want:
             # sample the start-of-step state, which the step already binned
             p_g = sim.sample_gauges(s)
-            on_gauges(sim.t - sim.dt, p_g)
+            if sim.absorber is not None:
+                sim.absorber.update(sim.t, sim.t - sim.dt, sim.eta_sample[sim.absorber_gauge])
+            if on_gauges is not None:
+                on_gauges(sim.t - sim.dt, p_g)
             next_gauge += gauge_dt if gauge_dt > 0 else 0.0
         sim.next_gauge = next_gauge  # a checkpoint taken in on_step records it
         if on_step is not None and on_step(sim):

@@ -361,6 +361,69 @@ class IrregularPiston:
         return r * f, dr * f + r * df, d2r * f + 2 * dr * df + r * d2f
 
 
+class AbsorbingPiston:
+    """Active absorption: the target stroke plus a correction that cancels reflected waves.
+
+    A wave gauge at distance ``x_gauge`` in front of the paddle measures eta; the reflected
+    part there is eta_R = eta - eta_T with eta_T = a r(t - x_gauge/c) cos(w t - k x_gauge),
+    the target's linear first harmonic (a = m1 A1, in phase with the paddle velocity at the
+    paddle).  It reaches the paddle x_gauge / c later (c = w/k), where the paddle moves with
+    the velocity that radiates a wave cancelling it, U_c = -G eta_R(0, t), G = w / m1(kh): at
+    the design frequency the transfer function of the piston itself (Biesel), so the paddle
+    absorbs that frequency fully, and for kh -> 0 the shallow-water gain sqrt(g/h) of
+    Schaffer and Klopman's (2000) depth-averaged scheme.  A leak -X_c/tau (tau = 5 T) keeps
+    the correction's displacement X_c from drifting.  :meth:`update` is called with every
+    gauge sample; in between U_c is held, X_c grows linearly and the correction adds no
+    acceleration.  Only the first harmonic is targeted (the second-order bound waves of the
+    measured eta pass into eta_R).
+    """
+
+    def __init__(self, target, T, h, x_gauge, g=G, leak_periods=5.0):
+        self.target = target
+        self.k = wavenumber(T, h, g)
+        self.omega = 2 * math.pi / T
+        m1 = biesel_ratio(self.k * h)
+        self.gain = self.omega / m1
+        self.a = m1 * target.A1
+        self.x_gauge = x_gauge
+        self.delay = x_gauge * self.k / self.omega
+        self.T = T
+        self.tau = leak_periods * T
+        self.stroke = 2.0 * target.stroke  # a fully reflected wave needs as much again
+        self.Xc = self.Vc = self.t_ref = 0.0
+        self.hist_t, self.hist_r = [], []
+
+    def eta_target(self, t):
+        r, _, _ = self.target._ramp(t - self.delay)
+        return self.a * r * math.cos(self.omega * t - self.k * self.x_gauge)
+
+    def update(self, t_now, t_sample, eta):
+        """Take a gauge sample ``eta`` of time ``t_sample``; the new correction velocity
+        holds from ``t_now`` (the state the next step starts from)."""
+        self.Xc += self.Vc * (t_now - self.t_ref)
+        self.t_ref = t_now
+        self.hist_t.append(t_sample)
+        self.hist_r.append(eta - self.eta_target(t_sample))
+        while len(self.hist_t) > 2 and self.hist_t[1] < t_sample - self.delay - self.T:
+            del self.hist_t[0], self.hist_r[0]
+        at = t_sample - self.delay
+        r_paddle = float(np.interp(at, self.hist_t, self.hist_r)) if at >= self.hist_t[0] else 0.0
+        self.Vc = -self.gain * r_paddle - self.Xc / self.tau
+
+    def __call__(self, t):
+        """(X, U, A) of the paddle: the target's plus the correction's."""
+        X, U, A = self.target(t)
+        return X + self.Xc + self.Vc * (t - self.t_ref), U + self.Vc, A
+
+    def state(self):
+        return {"Xc": self.Xc, "Vc": self.Vc, "t_ref": self.t_ref, "hist_t": list(self.hist_t),
+                "hist_r": list(self.hist_r)}
+
+    def set_state(self, st):
+        self.Xc, self.Vc, self.t_ref = st["Xc"], st["Vc"], st["t_ref"]
+        self.hist_t, self.hist_r = list(st["hist_t"]), list(st["hist_r"])
+
+
 # --------------------------------------------------------------------- Stokes waves
 def stokes2_eta(x, t, H, T, h, g=G):
     """eta = a cos th + (k a^2/4)(3 - Th^2)/Th^3 cos 2th, th = kx - wt, a = H/2."""

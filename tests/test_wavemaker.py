@@ -140,3 +140,60 @@ def test_irregular_run_writes_the_generated_spectrum(tmp_path):
     df = data[1, 0] - data[0, 0]
     assert 4 * np.sqrt(np.sum(data[:, 1]) * df) == pytest.approx(0.04, rel=1e-9)
     assert np.allclose(data[:, 2], np.sqrt(2 * data[:, 1] * df))
+
+
+# ---------------------------------------------------------------------------- absorption
+def test_absorbing_piston_answers_a_reflected_wave_with_the_cancelling_velocity():
+    """A gauge 0.3 m in front of the paddle sees the target's first harmonic plus a wave
+    going back to the paddle, a_r cos(w t + k x_g + phi).  Once the reflected wave's travel
+    time has passed, the correction velocity is -G a_r cos(w t + phi) (the reflected wave at
+    the paddle, times G = w / m1), within the 1e-3 of linear interpolation between 10 ms
+    samples; with the target alone it stays 0."""
+    from psph.waves import AbsorbingPiston, PistonSignal, biesel_ratio, wavenumber
+    T, h, xg, ar, phi = 0.8, 0.54, 0.3, 0.004, 0.7
+    target = PistonSignal(0.02, T, h, order=1)
+    k, w = wavenumber(T, h), 2 * np.pi / T
+    G = w / biesel_ratio(k * h)
+    quiet = AbsorbingPiston(target, T, h, xg, leak_periods=1e12)
+    loud = AbsorbingPiston(target, T, h, xg, leak_periods=1e12)
+    errs = []
+    for n in range(1, 1000):
+        t = 0.01 * n
+        eta_t = quiet.eta_target(t)
+        quiet.update(t, t, eta_t)
+        loud.update(t, t, eta_t + ar * np.cos(w * t + k * xg + phi))
+        if t > 2 * T:
+            errs.append(loud.Vc + G * ar * np.cos(w * t + phi))
+        assert abs(quiet.Vc) < 1e-15
+    assert np.max(np.abs(errs)) < 1e-3 * G * ar
+    X, U, A = loud(10.0)
+    Xt, Ut, At = target(10.0)
+    assert U == pytest.approx(Ut + loud.Vc) and A == At
+
+
+def test_absorbing_run_restarts_bitwise(tmp_path):
+    """The absorber's state (correction, held velocity, the reflected-wave history) is in
+    the checkpoint: stopped at step 40 and restarted to 80 gives bitwise the particles of an
+    uninterrupted 80-step run."""
+    import h5py
+    sets = ["numerics.dx=0.027", "time.t_end=10", "output.particles=false",
+            "output.gauge_dt=0", "gauge.5={type=\"wave\", name=\"wg_paddle\", x=0.3}",
+            "wavemaker.absorption=linear", "wavemaker.absorption_gauge=wg_paddle"]
+
+    def run(out, steps, restart=None):
+        argv = ["run", "vertical_breakwater_small", "--out", str(out)]
+        if restart:
+            argv += ["--restart", str(out)]
+        for s in sets + [f"time.max_steps={steps}"]:
+            argv += ["--set", s]
+        assert cli.main(argv) == 0
+
+    run(tmp_path / "full", 80)
+    run(tmp_path / "half", 40)
+    run(tmp_path / "half", 80, restart=True)
+    with h5py.File(tmp_path / "full" / "checkpoint.h5") as a, \
+            h5py.File(tmp_path / "half" / "checkpoint.h5") as b:
+        assert a.attrs["step"] == b.attrs["step"] == 80
+        assert a.attrs["absorber"] == b.attrs["absorber"]
+        for k in ("x", "z", "u", "w", "rho"):
+            assert np.array_equal(a[k][...], b[k][...]), k
