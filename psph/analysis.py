@@ -319,8 +319,9 @@ def incident_reflected(t, eta, x, period, depth, g=9.81):
     dispersion: Goda and Suzuki (1976) for two gauges, Mansard and Funke (1980) for three
     (docs/oracles.md section 8; here at the one frequency of a regular wave).
 
-    Returns a dict ``a_i``, ``a_r`` (m), ``K_r`` = a_r / a_i and ``residual`` (rms misfit of
-    the fit, m; 0 for two gauges).
+    Returns a dict ``a_i``, ``a_r`` (m), ``K_r`` = a_r / a_i, ``residual`` (rms misfit of
+    the fit, m; 0 for two gauges) and the complex amplitudes ``c_i``, ``c_r`` (the phases at
+    x = 0).
     """
     from .waves import wavenumber
     k = wavenumber(period, depth, g)
@@ -333,7 +334,7 @@ def incident_reflected(t, eta, x, period, depth, g=9.81):
     (ai, ar), *_ = np.linalg.lstsq(basis, c, rcond=None)
     residual = float(np.sqrt(np.mean(np.abs(basis @ np.array([ai, ar]) - c) ** 2)))
     return {"a_i": float(abs(ai)), "a_r": float(abs(ar)), "K_r": float(abs(ar) / abs(ai)),
-            "residual": residual}
+            "residual": residual, "c_i": complex(ai), "c_r": complex(ar)}
 
 
 def lowpass(t, y, f_cut, f_stop=None):
@@ -460,3 +461,38 @@ def sea_state(t, eta, f_min=None, smooth=8):
     h13 = float(np.mean(np.sort(heights)[::-1][:max(len(heights) // 3, 1)])) if len(heights) else float("nan")
     return {"Hm0": float(4.0 * math.sqrt(m0)), "Tp": float(tp), "Tm01": float(m0 / m1),
             "H13": h13, "waves": int(len(heights))}, (f, S)
+
+
+def harmonic_drift(t, y, period, window_periods=2):
+    """First-harmonic amplitude of y in consecutive windows of ``window_periods`` periods:
+    ``(window centres, amplitudes)`` (least-squares fits, :func:`harmonics`)."""
+    span = window_periods * period
+    centres, amps = [], []
+    t0 = t[0]
+    while t0 + span <= t[-1] + 1e-9:
+        sel = (t >= t0) & (t < t0 + span)
+        if sel.sum() > 8:
+            _, amp, _ = harmonics(t[sel], y[sel], period, n=3)
+            centres.append(t0 + 0.5 * span)
+            amps.append(amp[0])
+        t0 += span
+    return np.array(centres), np.array(amps)
+
+
+def paddle_reflection(t, eta, x, period, depth, before, after, g=9.81):
+    """Reflection coefficient of a wavemaker at its design frequency, from wave gauges at
+    ``x`` in front of it.  In ``before`` (t0, t1) only the generated wave has passed them; in
+    ``after`` the waves reflected by the far end have come back and been re-reflected.  The
+    paddle's re-reflection is the change of the incident (+x) complex amplitude,
+    K_p = |c_i(after) - c_i(before)| / |c_r(after)| (:func:`incident_reflected`, two or
+    three gauges).  Returns a dict with K_p and the amplitudes."""
+    t = np.asarray(t)
+    eta = np.asarray(eta)
+    res = {}
+    for name, (a, b) in (("before", before), ("after", after)):
+        sel = (t >= a) & (t <= b)
+        res[name] = incident_reflected(t[sel], eta[:, sel], x, period, depth, g)
+    dc = res["after"]["c_i"] - res["before"]["c_i"]
+    return {"K_p": float(abs(dc) / res["after"]["a_r"]), "a_generated": res["before"]["a_i"],
+            "a_incident_after": res["after"]["a_i"], "a_reflected_after": res["after"]["a_r"],
+            "K_wall_after": res["after"]["K_r"]}

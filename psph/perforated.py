@@ -268,6 +268,8 @@ def reflection(run_dir, names=("wg1", "wg2", "wg3"), x_reflector=None):
     T = scene["wavemaker"]["period"]
     d = scene["water"]["depth"]
     res = incident_reflected(t[sel], eta, x, T, d, scene["physics"]["g"])
+    for key in ("c_i", "c_r"):  # complex: not for the JSON report
+        res.pop(key)
     pairs = []
     for a, b in ((0, 1), (1, 2), (0, 2)):
         pairs.append(incident_reflected(t[sel], eta[[a, b]], x[[a, b]], T, d,

@@ -197,3 +197,25 @@ def test_absorbing_run_restarts_bitwise(tmp_path):
         assert a.attrs["absorber"] == b.attrs["absorber"]
         for k in ("x", "z", "u", "w", "rho"):
             assert np.array_equal(a[k][...], b[k][...]), k
+
+
+def test_paddle_reflection_recovers_a_known_re_reflection():
+    """Synthetic gauges: a generated wave a_g, then after the far end's reflection a_r
+    comes back, the paddle re-reflects K_p a_r: paddle_reflection finds K_p = 0.08 within
+    1e-6, and 1 for a paddle that reflects everything."""
+    from psph import analysis
+    from psph.waves import wavenumber
+    T, d = 0.8, 0.54
+    k, w = wavenumber(T, d), 2 * np.pi / T
+    x = np.array([0.5, 0.62, 0.8])
+    t = np.arange(0.0, 40.0, 0.01)
+    for K in (0.08, 1.0):
+        ag, ar, ph = 0.01, 0.009, 0.4
+        late = t > 20.0
+        ci = ag + late * K * ar * np.exp(1j * 1.1)
+        cr = late * ar * np.exp(1j * ph)
+        eta = np.array([np.real((ci * np.exp(1j * k * xp) + cr * np.exp(-1j * k * xp))
+                                * np.exp(-1j * w * t)) for xp in x])
+        res = analysis.paddle_reflection(t, eta, x, T, d, before=(2, 18), after=(22, 40))
+        assert res["K_p"] == pytest.approx(K, rel=1e-6)
+        assert res["a_generated"] == pytest.approx(ag, rel=1e-9)
