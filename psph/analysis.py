@@ -491,8 +491,13 @@ def paddle_reflection(t, eta, x, period, depth, before, after, g=9.81):
     res = {}
     for name, (a, b) in (("before", before), ("after", after)):
         sel = (t >= a) & (t <= b)
+        if sel.sum() < 8:
+            return {"K_p": float("nan"), "a_generated": float("nan"),
+                    "a_incident_after": float("nan"), "a_reflected_after": float("nan"),
+                    "K_wall_after": float("nan")}
         res[name] = incident_reflected(t[sel], eta[:, sel], x, period, depth, g)
     dc = res["after"]["c_i"] - res["before"]["c_i"]
-    return {"K_p": float(abs(dc) / res["after"]["a_r"]), "a_generated": res["before"]["a_i"],
+    a_r = res["after"]["a_r"]
+    return {"K_p": float(abs(dc) / a_r) if a_r > 0 else float("nan"), "a_generated": res["before"]["a_i"],
             "a_incident_after": res["after"]["a_i"], "a_reflected_after": res["after"]["a_r"],
             "K_wall_after": res["after"]["K_r"]}

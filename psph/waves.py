@@ -365,10 +365,12 @@ class AbsorbingPiston:
     """Active absorption: the target stroke plus a correction that cancels reflected waves.
 
     A wave gauge at distance ``x_gauge`` in front of the paddle measures eta; the reflected
-    part there is eta_R = eta - eta_T with eta_T = a r(t - x_gauge/c) cos(w t - k x_gauge),
-    the target's linear first harmonic (a = m1 A1, in phase with the paddle velocity at the
-    paddle).  It reaches the paddle x_gauge / c later (c = w/k), where the paddle moves with
-    the velocity that radiates a wave cancelling it, U_c = -G eta_R(0, t), G = w / m1(kh): at
+    part there is eta_R = eta - eta_G, eta_G the wave the paddle itself radiates, seen at the
+    gauge x_gauge / c after the paddle made it (c = w/k): the target's linear first harmonic
+    eta_T = a r(t - x_gauge/c) cos(w t - k x_gauge) (a = m1 A1, in phase with the paddle
+    velocity at the paddle) plus the correction's own wave U_c(t - x_gauge/c) / G.  The
+    reflected wave reaches the paddle x_gauge / c later, where the paddle adds the velocity
+    that radiates a wave cancelling it, U_c = -G eta_R(0, t), G = w / m1(kh): at
     the design frequency the transfer function of the piston itself (Biesel), so the paddle
     absorbs that frequency fully, and for kh -> 0 the shallow-water gain sqrt(g/h) of
     Schaffer and Klopman's (2000) depth-averaged scheme.  A leak -X_c/tau (tau = 5 T) keeps
@@ -392,6 +394,12 @@ class AbsorbingPiston:
         self.stroke = 2.0 * target.stroke  # a fully reflected wave needs as much again
         self.Xc = self.Vc = self.t_ref = 0.0
         self.hist_t, self.hist_r = [], []
+        self.vc_t, self.vc = [], []  # the held correction velocities and when they began
+
+    def _vc_at(self, t):
+        """The correction velocity that was held at time t (0 before the first)."""
+        i = int(np.searchsorted(self.vc_t, t, side="right")) - 1
+        return self.vc[i] if i >= 0 else 0.0
 
     def eta_target(self, t):
         r, _, _ = self.target._ramp(t - self.delay)
@@ -402,13 +410,19 @@ class AbsorbingPiston:
         holds from ``t_now`` (the state the next step starts from)."""
         self.Xc += self.Vc * (t_now - self.t_ref)
         self.t_ref = t_now
+        generated = self.eta_target(t_sample) + self._vc_at(t_sample - self.delay) / self.gain
         self.hist_t.append(t_sample)
-        self.hist_r.append(eta - self.eta_target(t_sample))
-        while len(self.hist_t) > 2 and self.hist_t[1] < t_sample - self.delay - self.T:
+        self.hist_r.append(eta - generated)
+        horizon = t_sample - self.delay - self.T
+        while len(self.hist_t) > 2 and self.hist_t[1] < horizon:
             del self.hist_t[0], self.hist_r[0]
+        while len(self.vc_t) > 2 and self.vc_t[1] < horizon:
+            del self.vc_t[0], self.vc[0]
         at = t_sample - self.delay
         r_paddle = float(np.interp(at, self.hist_t, self.hist_r)) if at >= self.hist_t[0] else 0.0
         self.Vc = -self.gain * r_paddle - self.Xc / self.tau
+        self.vc_t.append(t_now)
+        self.vc.append(self.Vc)
 
     def __call__(self, t):
         """(X, U, A) of the paddle: the target's plus the correction's."""
@@ -417,11 +431,12 @@ class AbsorbingPiston:
 
     def state(self):
         return {"Xc": self.Xc, "Vc": self.Vc, "t_ref": self.t_ref, "hist_t": list(self.hist_t),
-                "hist_r": list(self.hist_r)}
+                "hist_r": list(self.hist_r), "vc_t": list(self.vc_t), "vc": list(self.vc)}
 
     def set_state(self, st):
         self.Xc, self.Vc, self.t_ref = st["Xc"], st["Vc"], st["t_ref"]
         self.hist_t, self.hist_r = list(st["hist_t"]), list(st["hist_r"])
+        self.vc_t, self.vc = list(st["vc_t"]), list(st["vc"])
 
 
 # --------------------------------------------------------------------- Stokes waves

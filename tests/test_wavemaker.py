@@ -144,10 +144,11 @@ def test_irregular_run_writes_the_generated_spectrum(tmp_path):
 
 # ---------------------------------------------------------------------------- absorption
 def test_absorbing_piston_answers_a_reflected_wave_with_the_cancelling_velocity():
-    """A gauge 0.3 m in front of the paddle sees the target's first harmonic plus a wave
-    going back to the paddle, a_r cos(w t + k x_g + phi).  Once the reflected wave's travel
-    time has passed, the correction velocity is -G a_r cos(w t + phi) (the reflected wave at
-    the paddle, times G = w / m1), within the 1e-3 of linear interpolation between 10 ms
+    """A gauge 0.3 m in front of the paddle sees the target's first harmonic, the wave the
+    correction itself radiates (its velocity x_g/c earlier, over G), and a wave going back
+    to the paddle, a_r cos(w t + k x_g + phi).  Once the reflected wave's travel time has
+    passed, the correction velocity is -G a_r cos(w t + phi) (the reflected wave at the
+    paddle, times G = w / m1), within the 1e-3 of linear interpolation between 10 ms
     samples; with the target alone it stays 0."""
     from psph.waves import AbsorbingPiston, PistonSignal, biesel_ratio, wavenumber
     T, h, xg, ar, phi = 0.8, 0.54, 0.3, 0.004, 0.7
@@ -161,7 +162,8 @@ def test_absorbing_piston_answers_a_reflected_wave_with_the_cancelling_velocity(
         t = 0.01 * n
         eta_t = quiet.eta_target(t)
         quiet.update(t, t, eta_t)
-        loud.update(t, t, eta_t + ar * np.cos(w * t + k * xg + phi))
+        own = loud._vc_at(t - loud.delay) / G
+        loud.update(t, t, eta_t + own + ar * np.cos(w * t + k * xg + phi))
         if t > 2 * T:
             errs.append(loud.Vc + G * ar * np.cos(w * t + phi))
         assert abs(quiet.Vc) < 1e-15
