@@ -51,6 +51,11 @@ def run():
     from psph.runner import run_scene
     path = scene_file()
     for name, sets in CASES.items():
+        done = RUNS / name / "summary.json"
+        if done.exists() and json.loads(done.read_text())["status"] == "completed" and \
+                json.loads(done.read_text())["resolved_scene"] == scenes.load(str(path), sets)[1]:
+            print(f"{name}: completed, kept")
+            continue
         run_scene(str(path), out=str(RUNS / name), overrides=sets)
 
 

@@ -395,6 +395,8 @@ class AbsorbingPiston:
         self.Xc = self.Vc = self.t_ref = 0.0
         self.hist_t, self.hist_r = [], []
         self.vc_t, self.vc = [], []  # the held correction velocities and when they began
+        self.q = 2.0  # quality factor of the band-pass on eta_R
+        self.bp = [0.0, 0.0, 0.0, 0.0]  # its memory: x[n-1], x[n-2], y[n-1], y[n-2]
 
     def _vc_at(self, t):
         """The correction velocity that was held at time t (0 before the first)."""
@@ -411,8 +413,9 @@ class AbsorbingPiston:
         self.Xc += self.Vc * (t_now - self.t_ref)
         self.t_ref = t_now
         generated = self.eta_target(t_sample) + self._vc_at(t_sample - self.delay) / self.gain
+        step = t_sample - self.hist_t[-1] if self.hist_t else 0.0
         self.hist_t.append(t_sample)
-        self.hist_r.append(eta - generated)
+        self.hist_r.append(self._band_pass(eta - generated, step))
         horizon = t_sample - self.delay - self.T
         while len(self.hist_t) > 2 and self.hist_t[1] < horizon:
             del self.hist_t[0], self.hist_r[0]
@@ -424,6 +427,21 @@ class AbsorbingPiston:
         self.vc_t.append(t_now)
         self.vc.append(self.Vc)
 
+    def _band_pass(self, x, step):
+        """Second-order band-pass centred on the design frequency (unit gain and no phase
+        shift there, Q = 2; the RBJ biquad with the sample interval ``step``): the feedback
+        acts on the design frequency only, not on the gauge's high-frequency noise or a
+        slow set-down, where the one-frequency gain and delay are wrong."""
+        if step <= 0:
+            return 0.0
+        w0 = self.omega * step
+        al = math.sin(w0) / (2 * self.q)
+        a0 = 1 + al
+        x1, x2, y1, y2 = self.bp
+        y = (al * x - al * x2 + 2 * math.cos(w0) * y1 - (1 - al) * y2) / a0
+        self.bp = [x, x1, y, y1]
+        return y
+
     def __call__(self, t):
         """(X, U, A) of the paddle: the target's plus the correction's."""
         X, U, A = self.target(t)
@@ -431,12 +449,14 @@ class AbsorbingPiston:
 
     def state(self):
         return {"Xc": self.Xc, "Vc": self.Vc, "t_ref": self.t_ref, "hist_t": list(self.hist_t),
-                "hist_r": list(self.hist_r), "vc_t": list(self.vc_t), "vc": list(self.vc)}
+                "hist_r": list(self.hist_r), "vc_t": list(self.vc_t), "vc": list(self.vc),
+                "bp": list(self.bp)}
 
     def set_state(self, st):
         self.Xc, self.Vc, self.t_ref = st["Xc"], st["Vc"], st["t_ref"]
         self.hist_t, self.hist_r = list(st["hist_t"]), list(st["hist_r"])
         self.vc_t, self.vc = list(st["vc_t"]), list(st["vc"])
+        self.bp = list(st["bp"])
 
 
 # --------------------------------------------------------------------- Stokes waves

@@ -147,9 +147,9 @@ def test_absorbing_piston_answers_a_reflected_wave_with_the_cancelling_velocity(
     """A gauge 0.3 m in front of the paddle sees the target's first harmonic, the wave the
     correction itself radiates (its velocity x_g/c earlier, over G), and a wave going back
     to the paddle, a_r cos(w t + k x_g + phi).  Once the reflected wave's travel time has
-    passed, the correction velocity is -G a_r cos(w t + phi) (the reflected wave at the
-    paddle, times G = w / m1), within the 1e-3 of linear interpolation between 10 ms
-    samples; with the target alone it stays 0."""
+    passed and the band-pass on eta_R has settled, the correction velocity is
+    -G a_r cos(w t + phi) (the reflected wave at the paddle, times G = w / m1), within the
+    1e-3 of linear interpolation between 10 ms samples; with the target alone it stays 0."""
     from psph.waves import AbsorbingPiston, PistonSignal, biesel_ratio, wavenumber
     T, h, xg, ar, phi = 0.8, 0.54, 0.3, 0.004, 0.7
     target = PistonSignal(0.02, T, h, order=1)
@@ -164,7 +164,7 @@ def test_absorbing_piston_answers_a_reflected_wave_with_the_cancelling_velocity(
         quiet.update(t, t, eta_t)
         own = loud._vc_at(t - loud.delay) / G
         loud.update(t, t, eta_t + own + ar * np.cos(w * t + k * xg + phi))
-        if t > 2 * T:
+        if t > 5.0:  # past the band-pass filter's transient (Q = 2: e-folding 0.5 s)
             errs.append(loud.Vc + G * ar * np.cos(w * t + phi))
         assert abs(quiet.Vc) < 1e-15
     assert np.max(np.abs(errs)) < 1e-3 * G * ar
