@@ -29,7 +29,7 @@ SWEEPS = {
                  vary=["numerics.delta=0.02,0.05,0.1,0.15,0.2", "numerics.diffusion=MO,AN,HY"],
                  sets=["output.particles=false", "output.checkpoint_wall_s=120",
                        "output.progress_s=600"],
-                 metrics=["erms", "m0hf"]),
+                 metrics=["erms", "m0hf"], gauges=["wall:front:z0.79", "wall:front:z0.93"]),
     # error against wall time over dx, h/dx, CFL and formulation on the closed-tank standing
     # wave (linear theory as the reference)
     "pareto": dict(scene="standing_wave",
@@ -53,7 +53,8 @@ MARK = "<!-- generated above, written by hand below -->"
 def run(name, jobs):
     spec = SWEEPS[name]
     return sweep.run_sweep(spec["scene"], sweep.parse_vary(spec["vary"]), RUNS / name,
-                           sets=spec["sets"], metrics=spec["metrics"], jobs=jobs)
+                           sets=spec["sets"], metrics=spec["metrics"],
+                           gauges=spec.get("gauges", ()), jobs=jobs)
 
 
 def _fmt(v, digits=3):
@@ -68,11 +69,12 @@ def fig8_section(rows):
     deltas = list(dict.fromkeys(r["numerics.delta"] for r in rows))
     forms = list(dict.fromkeys(r["numerics.diffusion"] for r in rows))
     lines = ["## Fig. 8 analogue: e_RMS against delta (vertical_breakwater_small)", "",
-             "e_RMS (Pa) of dp at the wall gauges below the SWL against second-order standing-"
-             "wave theory over the last six periods (docs/sweeps.md, erms), d/30, H = 0.02 m, "
-             "T = 0.8 s; the reference is theory, not the experiments (not public). In "
-             "brackets: m0hf/m0 (eq. 19), the largest over the gauges; the wall time of each "
-             "cell (2 cells at a time, one core each) in the last column group.", "",
+             "e_RMS (Pa) of dp at the paper's two submerged wall gauges (z/d = 0.79, 0.93) "
+             "against second-order standing-wave theory over the last six periods "
+             "(docs/sweeps.md, erms), d/30, H = 0.02 m, T = 0.8 s; the reference is theory, "
+             "not the experiments (not public). In brackets: m0hf/m0 (eq. 19), the larger of "
+             "the two gauges. Wall time of each cell in the last columns (two cells at a time, "
+             "one core each, with other work sharing the machine: indicative).", "",
              "| delta | " + " | ".join(forms) + " | " + " | ".join(f"{f} wall s" for f in forms)
              + " |", "|---" * (1 + 2 * len(forms)) + "|"]
     best = {}
@@ -87,9 +89,21 @@ def fig8_section(rows):
         if done:
             best[d] = min(done, key=done.get)
     wins = {f: sum(1 for v in best.values() if v == f) for f in forms}
+    # the same metric over every wall point at or below the SWL (the profile gauge too)
+    whole = {}
+    for r in rows:
+        cell = RUNS / "fig8" / f"cell_{int(r['cell']):03d}"
+        whole[(r["numerics.delta"], r["numerics.diffusion"])] = (
+            sweep.erms_standing_theory(cell, window=(9.5 - 6 * 0.8, 9.5))
+            if str(r["status"]) == "completed" else float("nan"))
     lines += ["", "Lowest e_RMS per delta: " + ", ".join(f"{d:g}: {f}" for d, f in best.items())
               + f" ({', '.join(f'{f} {n}' for f, n in wins.items())} of {len(best)}).", "",
-              "![fig8](sweeps_fig8.png)", ""]
+              "The same e_RMS over every wall point at or below the SWL (the `profile` gauge's "
+              "points every dx from the bed up, with the two above):", "",
+              "| delta | " + " | ".join(forms) + " |", "|---" * (1 + len(forms)) + "|"]
+    for d in deltas:
+        lines.append(f"| {d:g} | " + " | ".join(_fmt(whole[(d, f)]) for f in forms) + " |")
+    lines += ["", "![fig8](sweeps_fig8.png)", ""]
     return lines, wins
 
 

@@ -166,7 +166,8 @@ def m0hf_ratio(run_dir, gauges=(), window=None):
     for n in _dp_columns(cols, gauges):
         f, S = analysis.power_spectrum(t[sel], cols[n + ":dp"][sel])
         r = analysis.high_frequency_ratio(f, S, fp)
-        worst = r if not worst >= r else worst
+        if np.isfinite(r) and not worst >= r:  # a dry gauge above the SWL has no spectrum
+            worst = r
     return worst
 
 
