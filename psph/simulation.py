@@ -56,7 +56,11 @@ def sound_speed(scene):
 # keys a restart may change: the state up to now does not depend on them (what an escape
 # does matters only from the first escape on)
 _HASH_FREE = {"time": ("t_end", "max_steps"), "numerics": ("escape",)}
-_HASH_NEUTRAL = {("wavemaker", "gain"): 1.0, ("wavemaker", "second_order"): "madsen"}
+_HASH_NEUTRAL = {("wavemaker", "gain"): 1.0, ("wavemaker", "second_order"): "madsen",
+                 ("wavemaker", "file"): "", ("wavemaker", "absorption"): "none",
+                 ("wavemaker", "absorption_gauge"): "", ("wavemaker", "hs"): 0.0,
+                 ("wavemaker", "tp"): 0.0, ("wavemaker", "gamma"): 3.3, ("wavemaker", "seed"): 0,
+                 ("wavemaker", "components"): 200}
 
 
 def scene_hash(scene):
