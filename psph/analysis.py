@@ -411,18 +411,26 @@ def lattice_disorder(x, z, dx):
 
 
 def period_drift(t, y, omega_guess, periods_per_window=10):
-    """Periods of a decaying oscillation fitted window by window (damped cosine over
-    ``periods_per_window`` periods each): ``(window centres, periods)``."""
-    T = 2 * math.pi / omega_guess
-    span = periods_per_window * T
+    """Periods of an oscillation window by window: the mean spacing of the up-crossings of
+    the window's mean level (times interpolated linearly) within each window of
+    ``periods_per_window`` periods.  Returns ``(window centres, periods)``; a window with
+    fewer than two crossings is left out (no fit, so a decayed or broken record cannot
+    mislead it)."""
+    t = np.asarray(t, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    ok = np.isfinite(y)
+    t, y = t[ok], y[ok]
+    span = periods_per_window * 2 * math.pi / omega_guess
     centres, periods = [], []
     t0 = t[0]
     while t0 + span <= t[-1] + 1e-9:
         sel = (t >= t0) & (t < t0 + span)
-        if sel.sum() > 16:
-            fit = fit_damped_cosine(t[sel] - t0, y[sel], omega_guess)
+        tw, yw = t[sel], y[sel] - np.mean(y[sel])  # the window's own mean level
+        up = np.flatnonzero((yw[:-1] < 0) & (yw[1:] >= 0))
+        c = tw[up] - yw[up] * (tw[up + 1] - tw[up]) / (yw[up + 1] - yw[up])
+        if len(c) >= 3:
             centres.append(t0 + 0.5 * span)
-            periods.append(2 * math.pi / fit["omega"])
+            periods.append((c[-1] - c[0]) / (len(c) - 1))
         t0 += span
     return np.array(centres), np.array(periods)
 
