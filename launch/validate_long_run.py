@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+MARK = "<!-- generated above, written by hand below -->"
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
@@ -129,7 +130,9 @@ def report():
     fig.tight_layout()
     fig.savefig(DOCS / "long_run.png", dpi=110)
     lines += ["![long run](long_run.png)", ""]
-    (DOCS / "long_run.md").write_text("\n".join(lines))
+    page = DOCS / "long_run.md"
+    tail = page.read_text().split(MARK, 1)[1] if page.exists() and MARK in page.read_text() else ""
+    page.write_text("\n".join(lines) + "\n" + MARK + tail)
     print(f"wrote {DOCS / 'long_run.md'}")
 
 
