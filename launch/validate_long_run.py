@@ -71,9 +71,11 @@ def measures(run_dir):
     below = zr <= 1e-12
     F = np.trapezoid(np.array([cols[n] for n in names])[below].T, zr[below], axis=1)
     centres, periods = analysis.period_drift(t, F, omega, periods_per_window=10)
+    amp_c, amps = analysis.harmonic_drift(t, F, T, window_periods=10)
     zc = [float(np.sum(f["mass"] * f["position"][:, 1]) / np.sum(f["mass"])) for _, _, f in snaps]
     return {"scene": sc, "summary": summ, "T": T, "d": d, "e_wave": e_wave, "ts": ts, "E": E,
-            "dis": dis, "zc": np.array(zc), "centres": centres, "periods": periods}
+            "dis": dis, "zc": np.array(zc), "centres": centres, "periods": periods,
+            "amp_c": amp_c, "amps": amps}
 
 
 def _every(ts, vals, T, fmt, n=20):
@@ -114,9 +116,14 @@ def report():
                   + _every(ts, 1000 * (zc - zc[0]), T, lambda v: f"{v:+.2f}") + ".",
                   "- particle disorder std(d_nn)/dx (0 on the initial lattice): "
                   + _every(ts, dis, T, lambda v: f"{v:.3f}") + ".",
-                  "- period of the wall force (up-crossings in windows of 10 periods) over linear "
-                  "theory: " + (", ".join(f"{p / T:.4f} ({c / T:.0f} T)"
-                                          for c, p in zip(centres, periods)) or "none") + ".", ""]
+                  "- wall force F = integral of dp over the wall below the SWL: first-harmonic "
+                  "amplitude per 10 periods (N/m, at the linear frequency): "
+                  + ", ".join(f"{a:.3f} ({c / T:.0f} T)" for c, a in zip(m["amp_c"], m["amps"]))
+                  + ".",
+                  "- period of F (up-crossings of F low-passed to 1.5-2.5 f0, windows of 10 "
+                  "periods) over linear theory: " + (", ".join(
+                      f"{p / T:.4f} ({c / T:.0f} T)" for c, p in zip(centres, periods)) or "none")
+                  + ".", ""]
         ax[0].plot(ts / T, (E - E[0]) / m["e_wave"], label=diffusion)
         ax[1].plot(ts / T, dis, label=diffusion)
         ax[2].plot(centres / T, periods / T, "o-", label=diffusion)

@@ -412,7 +412,8 @@ def lattice_disorder(x, z, dx):
 
 def period_drift(t, y, omega_guess, periods_per_window=10):
     """Periods of an oscillation window by window: the mean spacing of the up-crossings of
-    the window's mean level (times interpolated linearly) within each window of
+    the window's mean level (times interpolated linearly) by the record low-passed to
+    1.5-2.5 times the expected frequency (:func:`lowpass`), within each window of
     ``periods_per_window`` periods.  Returns ``(window centres, periods)``; a window with
     fewer than two crossings is left out (no fit, so a decayed or broken record cannot
     mislead it)."""
@@ -420,6 +421,9 @@ def period_drift(t, y, omega_guess, periods_per_window=10):
     y = np.asarray(y, dtype=np.float64)
     ok = np.isfinite(y)
     t, y = t[ok], y[ok]
+    # the acoustic noise of a pressure record crosses its mean many times a period
+    f0 = omega_guess / (2 * math.pi)
+    y = lowpass(t, y, 1.5 * f0, 2.5 * f0)
     span = periods_per_window * 2 * math.pi / omega_guess
     centres, periods = [], []
     t0 = t[0]
