@@ -364,7 +364,7 @@ def sweep_figure(rows, varied, metrics, path):
         for label, grp in groups.items():
             pos = [xs.index(r[first]) for r in grp]
             val = [float(r.get(key, np.nan)) for r in grp]
-            name = ", ".join(f"{k}={v}" for k, v in zip(others, label)) or key
+            name = ", ".join(f"{k.split('.')[-1]}={v}" for k, v in zip(others, label)) or key
             ax.plot(pos, val, "o-", label=name)
             failed = [p for p, r in zip(pos, grp) if str(r["status"]).startswith("failed")]
             if failed:
@@ -373,13 +373,18 @@ def sweep_figure(rows, varied, metrics, path):
         ax.set_xlabel(first)
         ax.set_ylabel(key + (" (Pa)" if key == "erms" else ""))
         ax.grid(alpha=0.3)
-        if len(groups) > 1:
-            ax.legend(fontsize=7)
+        if len(groups) > 1 and ax is axes[0][0]:
+            ax.legend(fontsize=6)
     if panels > len(keys):
         ax = axes[0][-1]
-        err_key = "erms" if "erms" in keys else "period_error"
         cost = [float(r.get("wall_s", np.nan)) for r in rows]
-        err = [abs(float(r.get(err_key, np.nan))) for r in rows]
+        if "erms" in keys:
+            err_key = "erms"
+            err = [abs(float(r.get("erms", np.nan))) for r in rows]
+        else:  # the standing wave: the worse of its period and amplitude errors
+            err_key = "max(period, amplitude error)"
+            err = [max(abs(float(r.get("period_error", np.nan))),
+                       abs(float(r.get("amplitude_error", np.nan)))) for r in rows]
         ax.plot(cost, err, "o", color="0.6")
         front = pareto_front(cost, err)
         ax.plot([cost[i] for i in front], [err[i] for i in front], "r-o", label="Pareto front")
