@@ -157,7 +157,8 @@ def test_band_fraction_on_the_experiments_own_median_and_off_it():
 
 def test_long_run_measures_on_known_inputs():
     """lattice_disorder is 0 on a square lattice and grows with jitter; period_drift finds
-    the period of a damped cosine in every window (up-crossings: 1e-3); mechanical_energy
+    the period of a damped cosine in every window (up-crossings of the low-passed record);
+    mechanical_energy
     sums m|u|^2/2, m g z."""
     xs, zs = np.meshgrid(np.arange(10) * 0.1, np.arange(8) * 0.1)
     x, z = xs.ravel(), zs.ravel()
@@ -167,7 +168,9 @@ def test_long_run_measures_on_known_inputs():
     t = np.arange(0.0, 60.0, 0.01)
     y = np.exp(-0.01 * t) * np.cos(2.0 * t + 0.3)
     centres, periods = analysis.period_drift(t, y, 2.1, periods_per_window=5)
-    assert len(periods) >= 3 and np.allclose(periods, math.pi, rtol=1e-3)
+    # 1e-4 inside the record; 2e-3 in the last window, where the FFT low-pass meets the end
+    assert len(periods) >= 3 and np.allclose(periods[:-1], math.pi, rtol=1e-3)
+    assert abs(periods[-1] / math.pi - 1) < 2e-3
     ek, ep = analysis.mechanical_energy(np.zeros(2), np.array([1.0, 2.0]), np.array([1.0, 0.0]),
                                         np.array([0.0, 2.0]), np.array([2.0, 1.0]), 9.81)
     assert ek == pytest.approx(0.5 * 2 * 1 + 0.5 * 1 * 4) and ep == pytest.approx(9.81 * 4)
