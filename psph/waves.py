@@ -179,6 +179,25 @@ def validity_warnings(H, T, h, order, g=G):
     return out
 
 
+def start_ramp(t, t_ramp):
+    """The start-up ramp r(t) = (1 - cos(pi t / t_ramp)) / 2 for 0 < t < t_ramp (0 before,
+    1 after; 1 throughout when t_ramp <= 0) and its first two derivatives."""
+    if t_ramp <= 0 or t >= t_ramp:
+        return 1.0, 0.0, 0.0
+    if t <= 0:
+        return 0.0, 0.0, 0.0
+    c = math.pi / t_ramp
+    return 0.5 * (1 - math.cos(c * t)), 0.5 * c * math.sin(c * t), 0.5 * c * c * math.cos(c * t)
+
+
+def ramped(t, t_ramp, f, df, d2f):
+    """(r f, (r f)', (r f)'') for a stroke f with derivatives df, d2f (:func:`start_ramp`)."""
+    if t_ramp <= 0 or t >= t_ramp:
+        return f, df, d2f
+    r, dr, d2r = start_ramp(t, t_ramp)
+    return r * f, dr * f + r * df, d2r * f + 2 * dr * df + r * d2f
+
+
 class PistonSignal:
     """Prescribed piston stroke X(t) for a target regular wave, with a ramp.
 
@@ -207,14 +226,6 @@ class PistonSignal:
         self.t_ramp = T if ramp is None else ramp
         self.stroke = abs(self.A1) + math.hypot(self.A2, self.B2)  # largest excursion bound
 
-    def _ramp(self, t):
-        if self.t_ramp <= 0 or t >= self.t_ramp:
-            return 1.0, 0.0, 0.0
-        if t <= 0:
-            return 0.0, 0.0, 0.0
-        c = math.pi / self.t_ramp
-        return 0.5 * (1 - math.cos(c * t)), 0.5 * c * math.sin(c * t), 0.5 * c * c * math.cos(c * t)
-
     def __call__(self, t):
         """(X, U, A): displacement, velocity, acceleration of the piston at time t."""
         w = self.omega
@@ -223,8 +234,7 @@ class PistonSignal:
         f = self.A1 * s1 + self.A2 * s2 + self.B2 * c2
         df = w * (self.A1 * c1 + 2 * (self.A2 * c2 - self.B2 * s2))
         d2f = -w * w * (self.A1 * s1 + 4 * (self.A2 * s2 + self.B2 * c2))
-        r, dr, d2r = self._ramp(t)
-        return r * f, dr * f + r * df, d2r * f + 2 * dr * df + r * d2f
+        return ramped(t, self.t_ramp, f, df, d2f)
 
 
 class PistonFile:
@@ -281,15 +291,7 @@ class PistonFile:
 
     def __call__(self, t):
         """(X, U, A): displacement, velocity, acceleration of the piston at time t."""
-        f, df, d2f = self._spline(t)
-        if self.t_ramp <= 0 or t >= self.t_ramp:
-            return f, df, d2f
-        if t <= 0:
-            return 0.0, 0.0, 0.0
-        c = math.pi / self.t_ramp
-        r, dr, d2r = (0.5 * (1 - math.cos(c * t)), 0.5 * c * math.sin(c * t),
-                      0.5 * c * c * math.cos(c * t))
-        return r * f, dr * f + r * df, d2r * f + 2 * dr * df + r * d2f
+        return ramped(t, self.t_ramp, *self._spline(t))
 
 
 def jonswap(f, Hs, Tp, gamma=3.3):
@@ -352,13 +354,7 @@ class IrregularPiston:
         f = float(np.dot(self.b, c))
         df = float(-np.dot(self.b * self.omega, s_))
         d2f = float(-np.dot(self.b * self.omega ** 2, c))
-        if self.t_ramp <= 0 or t >= self.t_ramp:
-            return f, df, d2f
-        if t <= 0:
-            return 0.0, 0.0, 0.0
-        k = math.pi / self.t_ramp
-        r, dr, d2r = 0.5 * (1 - math.cos(k * t)), 0.5 * k * math.sin(k * t), 0.5 * k * k * math.cos(k * t)
-        return r * f, dr * f + r * df, d2r * f + 2 * dr * df + r * d2f
+        return ramped(t, self.t_ramp, f, df, d2f)
 
 
 class AbsorbingPiston:
@@ -404,7 +400,7 @@ class AbsorbingPiston:
         return self.vc[i] if i >= 0 else 0.0
 
     def eta_target(self, t):
-        r, _, _ = self.target._ramp(t - self.delay)
+        r, _, _ = start_ramp(t - self.delay, self.target.t_ramp)
         return self.a * r * math.cos(self.omega * t - self.k * self.x_gauge)
 
     def update(self, t_now, t_sample, eta):
