@@ -15,11 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
-MARK = "<!-- generated above, written by hand below -->"
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from psph import analysis  # noqa: E402
+from psph.io.output import write_generated_page  # noqa: E402
 from psph import scene as scenes  # noqa: E402
 from psph.io.hdf5 import read_snapshots  # noqa: E402
 
@@ -137,9 +137,7 @@ def report():
     fig.tight_layout()
     fig.savefig(DOCS / "long_run.png", dpi=110)
     lines += ["![long run](long_run.png)", ""]
-    page = DOCS / "long_run.md"
-    tail = page.read_text().split(MARK, 1)[1] if page.exists() and MARK in page.read_text() else ""
-    page.write_text("\n".join(lines) + "\n" + MARK + tail)
+    write_generated_page(DOCS / "long_run.md", "\n".join(lines))
     print(f"wrote {DOCS / 'long_run.md'}")
 
 

@@ -21,6 +21,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from psph import scene as scenes  # noqa: E402
+from psph.io.output import write_generated_page  # noqa: E402
 from psph.perforated import vertical_wall_equivalent  # noqa: E402
 
 RUNS = ROOT / "runs" / "validation" / "perforated"
@@ -282,13 +283,8 @@ def report():
                 if "profiles" in path.name or "forces" in path.name:
                     lines.append(f"![{path.stem} (resolutions)](perforated_{p[1]}_convergence/{path.name})")
                     lines.append("")
-    text = "\n".join(lines) + "\n"
-    marker = "<!-- generated above, written by hand below -->"
     page = DOCS / "perforated.md"
-    tail = ""
-    if page.exists() and marker in page.read_text():
-        tail = page.read_text().split(marker, 1)[1]
-    page.write_text(text + "\n" + marker + tail)
+    write_generated_page(page, "\n".join(lines) + "\n")
     (DOCS / "perforated.json").write_text(json.dumps(
         {c: {"summary": {k: r["summary"][k] for k in ("wall_s", "steps", "particles", "wall_returns",
                                                       "mass_drift", "particles_inside_solids")},

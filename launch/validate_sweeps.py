@@ -18,6 +18,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from psph import sweep  # noqa: E402
+from psph.io.output import write_generated_page  # noqa: E402
 
 RUNS = ROOT / "runs" / "validation" / "sweeps"
 DOCS = ROOT / "docs" / "validation"
@@ -47,7 +48,6 @@ SWEEPS = {
                             "output.checkpoint_wall_s=120", "output.progress_s=600"],
                       metrics=["band"]),
 }
-MARK = "<!-- generated above, written by hand below -->"
 
 
 def run(name, jobs):
@@ -194,10 +194,7 @@ def report():
         if (RUNS / name / "sweep.png").exists():
             shutil.copyfile(RUNS / name / "sweep.png", DOCS / f"sweeps_{name}.png")
     page = DOCS / "sweeps.md"
-    tail = ""
-    if page.exists() and MARK in page.read_text():
-        tail = page.read_text().split(MARK, 1)[1]
-    page.write_text("\n".join(out) + "\n" + MARK + tail)
+    write_generated_page(page, "\n".join(out))
     print(f"wrote {page}")
 
 

@@ -14,11 +14,11 @@ from pathlib import Path
 
 import numpy as np
 
-MARK = "<!-- generated above, written by hand below -->"
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from psph import analysis  # noqa: E402
+from psph.io.output import write_generated_page  # noqa: E402
 from psph import scene as scenes  # noqa: E402
 
 RUNS = ROOT / "runs" / "validation" / "wavemaker"
@@ -118,9 +118,7 @@ def report():
               "wave's complex amplitude once the reflected wave is back, over the reflected "
               "amplitude; `before` = 2-5 s (only the generated wave has passed the gauges), "
               "`after` = 14 s to the end.", "", "![absorption](wavemaker_absorption.png)", ""]
-    page = DOCS / "wavemaker.md"
-    tail = page.read_text().split(MARK, 1)[1] if page.exists() and MARK in page.read_text() else ""
-    page.write_text("\n".join(lines) + "\n" + MARK + tail)
+    write_generated_page(DOCS / "wavemaker.md", "\n".join(lines))
     print(f"wrote {DOCS / 'wavemaker.md'}")
 
 

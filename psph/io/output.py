@@ -88,6 +88,19 @@ def write_json_atomic(path, data):
     os.replace(tmp, path)
 
 
+#: where a generated docs page ends and the hand-written text below it begins
+PAGE_MARK = "<!-- generated above, written by hand below -->"
+
+
+def write_generated_page(path, text):
+    """Write a generated page, keeping the hand-written text below :data:`PAGE_MARK` of the
+    page already there: ``text`` + newline + mark + that text."""
+    path = Path(path)
+    old = path.read_text() if path.exists() else ""
+    tail = old.split(PAGE_MARK, 1)[1] if PAGE_MARK in old else ""
+    path.write_text(text + "\n" + PAGE_MARK + tail)
+
+
 class SpaceReserve:
     """A small file that holds disk space back for the last words of a failing run.
 
