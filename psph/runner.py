@@ -16,7 +16,7 @@ from .io.output import (GaugeWriter, OutputError, SpaceReserve, check_out_dir,
                         describe_os_error, free_bytes, is_disk_full, make_out_dir,
                         write_json_atomic)
 from .parallel.reducer import world
-from .sanity import EarlyWarning, check_scene, scene_warnings
+from .sanity import EarlyWarning, scene_warnings
 from .simulation import Simulation, SimulationError, run_loop, scene_hash
 
 
@@ -151,9 +151,9 @@ def run_scene(name_or_path, out=None, overrides=(), restart=None, comm=None):
               file=sys.stderr)
     threads = min(threads, numba.config.NUMBA_NUM_THREADS)
     numba.set_num_threads(threads)
-    check_scene(scene, size)
+    warnings = scene_warnings(scene, size)  # on every rank: a refusal stops them all
     if rank == 0:
-        for warning in scene_warnings(scene):
+        for warning in warnings:
             print(f"psph: warning: {warning}", file=sys.stderr)
     progress = {"steps": None, "t_end": None, "gauge_samples": 0}
     try:

@@ -14,6 +14,7 @@ import numpy as np
 
 from . import geometry, structures
 from .boundaries import scene_polygons
+from .gauges import Gauges
 from .kernels import diffusion as kdiff
 from .kernels.kernel import SUPPORT
 from .scene import SceneError
@@ -73,36 +74,19 @@ def _size_check(scene, ranks):
                              f"{length / (MAX_WALL_GAUGE_POINTS - 1):.3g} m")
 
 
-def _gauge_points(scene):
-    """(label, x, z) of every point and wall gauge point, the caissons' included."""
-    dx = scene["numerics"]["dx"]
-    out = []
-    for g in structures.gauge_entries(scene):
-        if g["type"] == "point":
-            out.append((f"gauge {g['name']!r}", g["x"], g["z"]))
-        elif g["type"] == "wall":
-            a, b = np.array(g["start"]), np.array(g["end"])
-            n = max(int(round(np.linalg.norm(b - a) / (g["spacing"] or dx))), 0) + 1
-            for k, s in enumerate(np.linspace(0.0, 1.0, n)):
-                p = a + s * (b - a)
-                out.append((f"wall gauge {g['name']!r} point {k}", p[0], p[1]))
-    return out
-
-
 def _gauge_check(scene, regions, solids):
     dx = scene["numerics"]["dx"]
-    pts = _gauge_points(scene)
-    if not pts or not solids:
+    gauges = Gauges(scene, dx)  # every point and wall-gauge point, the caissons' included
+    if not len(gauges.x) or not solids:
         return []
-    px = np.array([p[1] for p in pts])
-    pz = np.array([p[2] for p in pts])
+    px, pz = gauges.x, gauges.z
+    labels = [f"gauge {name!r}" for name in gauges.names]
     outline = np.concatenate([geometry.union_boundary([s]) for s in solids])
     depth_in = geometry.distance_to_segments(px, pz, outline)
     buried = geometry.inside_any(px, pz, solids) & (depth_in > GAUGE_BURIED_DX * dx)
     if buried.any():
         i = int(np.flatnonzero(buried)[0])
-        label = pts[i][0]
-        raise SceneError(f"{label} at (x, z) = ({px[i]:g}, {pz[i]:g}) m lies inside a solid, "
+        raise SceneError(f"{labels[i]} at (x, z) = ({px[i]:g}, {pz[i]:g}) m lies inside a solid, "
                          f"{depth_in[i]:.3g} m from its nearest face (more than "
                          f"{GAUGE_BURIED_DX} dx): it would read the "
                          f"wall's ghosts, not the water; put it on the wet face or in the fluid")
@@ -115,7 +99,7 @@ def _gauge_check(scene, regions, solids):
     far = ~in_water & (near > reach)
     if far.any():
         i = int(np.flatnonzero(far)[0])
-        warnings.append(f"{pts[i][0]} at (x, z) = ({px[i]:g}, {pz[i]:g}) m is {near[i]:.3g} m "
+        warnings.append(f"{labels[i]} at (x, z) = ({px[i]:g}, {pz[i]:g}) m is {near[i]:.3g} m "
                         f"from any water or solid (more than {reach:.3g} m): it reads nothing "
                         f"unless the flow reaches it")
     return warnings
@@ -253,18 +237,19 @@ def _absorption_check(scene):
 
 def check_scene(scene, ranks=1):
     """Refuse (SceneError, one line naming the key) a resolved scene that cannot mean
-    anything or that this machine cannot hold; cheap, and before any large allocation."""
+    anything or that this machine cannot hold; cheap, and before any large allocation.
+    Returns the warnings of the same checks (what runs but looks wrong)."""
     _size_check(scene, ranks)
     _stroke_check(scene)
     _absorption_check(scene)
     regions, solids, _ = scene_polygons(scene)
-    _water_check(scene, regions)
-    _support_check(scene, regions, solids)
-    _gauge_check(scene, regions, solids)
+    return (_water_check(scene, regions) + _support_check(scene, regions, solids)
+            + _gauge_check(scene, regions, solids))
 
 
-def scene_warnings(scene):
-    """What runs but deserves a second look (printed by ``psph run`` and ``psph check``)."""
+def scene_warnings(scene, ranks=1):
+    """What runs but deserves a second look (printed by ``psph run`` and ``psph check``);
+    refuses, as :func:`check_scene`, what cannot run."""
     num = scene["numerics"]
     phys = scene["physics"]
     out = []
@@ -288,11 +273,7 @@ def scene_warnings(scene):
     if wm["type"] == "irregular":
         out += [f"wavemaker (Hs, Tp): {w}" for w in validity_warnings(
             wm["hs"], wm["tp"], scene["water"]["depth"], 1, phys["g"])]
-    regions, solids, _ = scene_polygons(scene)
-    out += _water_check(scene, regions)
-    out += _support_check(scene, regions, solids)
-    out += _gauge_check(scene, regions, solids)
-    return out
+    return out + check_scene(scene, ranks)
 
 
 class EarlyWarning:
