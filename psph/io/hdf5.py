@@ -344,14 +344,14 @@ class RunFile:
         self._flush_gauges()
         if self.f is not None:
             op(self.f.flush)
-        self.rows.vote()
-        self.snapshots.append((name, t, step, total))
-        if self.comm.Get_rank() == 0:
+        entry = (name, t, step, total)
+        if self.comm.Get_rank() == 0:  # skipped by op when the data write failed
             self.rows.path = self.path.with_suffix(".xdmf")
-            op(write_xdmf, self.path.with_suffix(".xdmf"), self.path.name, self.snapshots,
-               self.topology_n)
+            op(write_xdmf, self.path.with_suffix(".xdmf"), self.path.name,
+               self.snapshots + [entry], self.topology_n)
             self.rows.path = self.path
-        self.rows.vote()
+        self.rows.vote()  # one collective for the data and the XDMF
+        self.snapshots.append(entry)
 
     def close(self, failing=False):
         """Write what is buffered and close (collective).  ``failing``: the run is stopping
