@@ -65,11 +65,9 @@ def measures(run_dir):
         dis.append(analysis.lattice_disorder(x, z, sc["numerics"]["dx"]))
     ts, E, dis = np.array(ts), np.array(E), np.array(dis)
     t, cols = analysis.read_gauges(run_dir / "gauges.csv")
-    names = sorted((n for n in cols if n.startswith("wall:left:z") and n.endswith(":dp")),
-                   key=lambda n: float(n.split(":z")[1][:-3]))
-    zr = np.array([float(n.split(":z")[1][:-3]) * d - d for n in names])
-    below = zr <= 1e-12
-    F = np.trapezoid(np.array([cols[n] for n in names])[below].T, zr[below], axis=1)
+    pts = analysis.wall_points(cols, "wall:left")
+    F = analysis.wall_force(np.array([z_d * d - d for z_d, _ in pts]),
+                            np.array([cols[n] for _, n in pts]).T)
     centres, periods = analysis.period_drift(t, F, omega, periods_per_window=10)
     amp_c, amps = analysis.harmonic_drift(t, F, T, window_periods=10)
     zc = [float(np.sum(f["mass"] * f["position"][:, 1]) / np.sum(f["mass"])) for _, _, f in snaps]

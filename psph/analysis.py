@@ -197,16 +197,36 @@ def high_frequency_ratio(f, S, fp, m=3, fmin=None, fmax=None):
     return float(np.trapezoid(S[hf], f[hf]) / total) if total > 0 else float("nan")
 
 
-def _wall_points(cols, prefix):
-    """(z/d, name) of the dp columns ``<prefix>:z<value>:dp``, sorted by height."""
+def height_of(base):
+    """z/d of a gauge point labelled ``<name>:z<(z - bed)/d>`` (docs/scenes.md, Gauges), or
+    None for any other label."""
+    label = base.rsplit(":", 1)[-1]
+    if not label.startswith("z"):
+        return None
+    try:
+        return float(label[1:])
+    except ValueError:
+        return None
+
+
+def wall_points(cols, prefix=None):
+    """(z/d, dp column) of the columns ``<prefix>:z<value>:dp`` (any prefix when None),
+    sorted by height."""
     pts = []
     for name in cols:
-        if name.startswith(prefix + ":z") and name.endswith(":dp"):
-            try:
-                pts.append((float(name[len(prefix) + 2:-3]), name))
-            except ValueError:
-                pass
+        if name.endswith(":dp") and (prefix is None or name.startswith(prefix + ":z")):
+            z_d = height_of(name[:-3])
+            if z_d is not None:
+                pts.append((z_d, name))
     return sorted(pts)
+
+
+def wall_force(z_rel, dp):
+    """F = integral of dp dz over the points at or below the SWL (trapezoid rule); ``z_rel``:
+    the points' heights above the SWL, ``dp``: (n_samples, n_points) or (n_points,)."""
+    z_rel = np.asarray(z_rel)
+    below = z_rel <= 1e-12
+    return np.trapezoid(np.asarray(dp)[..., below], z_rel[below], axis=-1)
 
 
 def wall_analysis(run_dir, periods=6, harmonics_m=3):
@@ -235,14 +255,14 @@ def wall_analysis(run_dir, periods=6, harmonics_m=3):
         if not name.endswith(":dp"):
             continue
         base = name[:-3]
-        label = base.rsplit(":", 1)[-1]
-        z_d = float(label[1:]) if label.startswith("z") else float("nan")
+        z_d = height_of(base)
+        z_d = float("nan") if z_d is None else z_d
         mean, amp, _ = harmonics(t[sel], v[sel], T, n=3)
         f, S = power_spectrum(t[sel], v[sel])
         out["points"][base] = {"z_d": z_d, "dp": v, "amp": amp, "mean": mean, "f": f, "S": S,
                                "m0hf": high_frequency_ratio(f, S, 1.0 / T, m=harmonics_m),
                                "wet": bool(np.any(cols.get(base + ":p", v)[sel] > 0))}
-    prof = _wall_points(cols, "profile")
+    prof = wall_points(cols, "profile")
     if prof:
         z_d = np.array([zd for zd, _ in prof])
         swl = int(np.argmin(np.abs(z_d - 1.0)))
@@ -276,8 +296,8 @@ def standing_wave_wall_amplitudes(scene, z, t, dp, omega, gamma):
     theory = (scene["physics"]["rho0"] * scene["physics"]["g"] * a * np.cosh(k * (zr + d))
               / math.cosh(k * d))
     keep = t >= 0.5 * 2 * math.pi / omega0
-    F = np.trapezoid(dp[:, below], zr[below], axis=1)
-    F_th = np.trapezoid(theory[below], zr[below])
+    F = wall_force(zr, dp)
+    F_th = wall_force(zr, theory)
     amp_F = project_damped_cosine(t[keep], F[keep], omega, gamma)["amplitude"] / F_th
     amp_g = np.array([project_damped_cosine(t[keep], dp[keep, j], omega, gamma)["amplitude"]
                       for j in np.flatnonzero(below)]) / theory[below]

@@ -129,11 +129,9 @@ def erms_standing_theory(run_dir, gauges=(), window=None):
     names = _dp_columns(cols, gauges)
     pts = []
     for n in names:
-        label = n.rsplit(":", 1)[-1]
-        if label.startswith("z"):
-            z = float(label[1:]) * d + scene["water"]["bed"]
-            if z <= scene["water"]["bed"] + d + 1e-9:
-                pts.append((n, z - scene["water"]["bed"] - d))
+        z_d = analysis.height_of(n)
+        if z_d is not None and z_d * d <= d + 1e-9:
+            pts.append((n, z_d * d - d))
     if not pts or sel.sum() < 4:
         return float("nan")
     w = 2 * math.pi / T
@@ -183,19 +181,13 @@ def standing_errors(run_dir, window=None):
         return {}
     t, cols = analysis.read_gauges(run_dir / "gauges.csv")
     d, k, omega0 = analysis.standing_wave_theory(scene)
-    zcols = []
-    for name in cols:
-        if name.endswith(":dp") and name[:-3].rsplit(":", 1)[-1].startswith("z"):
-            zcols.append((float(name[:-3].rsplit(":", 1)[-1][1:]) * d + scene["water"]["bed"], name))
-    if len(zcols) < 2:
+    pts = analysis.wall_points(cols)
+    if len(pts) < 2:
         return {}
-    zcols.sort()
-    z = np.array([zc for zc, _ in zcols])
-    dp = np.array([cols[n] for _, n in zcols]).T
+    z = np.array([z_d * d for z_d, _ in pts]) + scene["water"]["bed"]
+    dp = np.array([cols[n] for _, n in pts]).T
     sel = _window(t, window) & (t >= 0.5 * 2 * math.pi / omega0)
-    zr = z - (scene["water"]["bed"] + d)
-    below = zr <= 1e-12
-    F = np.trapezoid(dp[:, below], zr[below], axis=1)
+    F = analysis.wall_force(z - (scene["water"]["bed"] + d), dp)
     if sel.sum() < 8:
         return {}
     fit = analysis.fit_damped_cosine(t[sel], F[sel], omega0)
