@@ -25,6 +25,8 @@ def _summary(sim, scene, path, status, wall_s, threads):
     nf = sim.reducer.sum(len(sim.x))
     mass = sim.reducer.sum(float(sim.m.sum()))
     comm_s = sim.reducer.max(sim.slabs.comm_s)
+    names = list(sim.timer.seconds)
+    phase = sim.reducer.sum(np.array([sim.timer.seconds[k] for k in names])) / sim.reducer.size
     return {
         "status": status, "psph_version": __version__, "scene": str(path),
         "ranks": sim.reducer.size, "threads_per_rank": threads, "particles": nf,
@@ -36,6 +38,8 @@ def _summary(sim, scene, path, status, wall_s, threads):
         "halo_bytes": sim.reducer.sum(sim.slabs.bytes_sent),
         "halo_messages": sim.reducer.sum(sim.slabs.messages),
         "comm_s_max_rank": comm_s, "rebalances": sim.rebalances,
+        # wall time by phase of a step, mean over ranks (psph.timing, docs/performance.md)
+        "phase_s": {k: float(v) for k, v in zip(names, phase)},
         "particles_inside_solids": sim.particles_inside_solids(),
         "wall_returns": sim.reducer.sum(sim.wall_returns),
         "escaped": sim.reducer.sum(sim.escaped),

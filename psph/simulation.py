@@ -13,6 +13,7 @@ import json
 import math
 import sys
 import time
+from typing import NamedTuple
 
 import numpy as np
 
@@ -21,14 +22,16 @@ from .boundaries import Boundaries, scene_polygons
 from .gauges import Gauges
 from .kernels import diffusion as kdiff
 from .kernels.kernel import SUPPORT
-from .kernels.mls import N_MATRIX, mls_interpolate, mls_moments, mls_solve
-from .kernels.neighbours import bin_particles, cell_size, grid_for
+from .kernels.mls import MLS_EMPTY, N_MATRIX, mls_interpolate, mls_moments, mls_solve
+from .kernels.neighbours import (SKIN, bin_particles, cell_size, cells_near_fluid, grid_for,
+                                 pair_list, query_cells)
 from .kernels.rates import fluid_rates
 from .kernels.walls import fill_ghosts
 from .parallel.decomposition import balanced_cuts, imbalance, slab_bounds, uniform_cuts
 from .parallel.halo import SlabNeighbours
 from .parallel.reducer import Reducer, world
 from .structures import fluid_entries, solid_entries
+from .timing import PhaseTimer
 from .sanity import check_scene
 from .waves import AbsorbingPiston, IrregularPiston, PistonFile, PistonSignal
 
@@ -143,6 +146,21 @@ def _join_id(hi, lo):
     return (hi.astype(np.int64) << 26) | lo.astype(np.int64)
 
 
+#: RK4 after the first stage: (fraction of dt at which a stage is evaluated, its weight in
+#: the 1/6-weighted sum); the first stage is the start of the step, weight 1.
+RK4_STAGES = ((0.5, 2.0), (0.5, 2.0), (1.0, 1.0))
+
+
+class Rates(NamedTuple):
+    """Time derivatives of the owned particles' state at one RK stage."""
+
+    x: np.ndarray
+    z: np.ndarray
+    u: np.ndarray
+    w: np.ndarray
+    rho: np.ndarray
+
+
 class Simulation:
     """A rank's slab of the flume: its particles, ghosts and gauges, and the RK4 loop.
 
@@ -218,6 +236,8 @@ class Simulation:
         self.dt_sum = 0.0
         self.steps_at_start = 0  # steps already taken when this process began (restart)
         self.pair_count = 0
+        self.list_rebuilds = 0  # stages binned afresh because a source outran the skin
+        self.timer = PhaseTimer()
         self.wall_returns = 0  # fluid particles put back out of a solid (this rank)
         self.last_return = None  # (x, z) of the latest of them
         self.escaped = 0  # fluid particles removed beyond the flume's box (this rank)
@@ -510,36 +530,78 @@ class Simulation:
         self.m = self.rho0 * vol
 
     # ------------------------------------------------------------------ evaluation
-    def _sources(self, x, z, u, w, rho):
+    def _bin(self, allx, allz, nown, nf):
+        """Bin owned + halo fluid + ghosts on the rank's grid and build what a step reuses:
+        the cell order, the owned particles' neighbour lists (radius (3 + SKIN) h) and the
+        ghosts that some pair loop may read (docs/performance.md).  Rank-local."""
+        xmin, zmin, ncx, ncz = self.grid
+        gh = self.ghosts
+        ng = len(gh["x"])
+        order, cell_start, cell_of = bin_particles(allx, allz, xmin, zmin, self.cell, ncx, ncz)
+        inv = np.empty(nf + ng, dtype=np.int64)
+        inv[order] = np.arange(nf + ng)
+        kind = np.concatenate([np.zeros(nf, np.int8), np.ones(ng, np.int8)])
+        # gauges sum over owned particles only; the ranks' moments are added afterwards
+        kind_own = np.concatenate([np.zeros(nown, np.int8), np.ones(nf - nown + ng, np.int8)])
+        group = np.concatenate([np.full(nf, -1, dtype=np.int64), gh["group"]])
+        sx, sz = allx[order], allz[order]
+        nbr_start, nbr = pair_list(allx[:nown], allz[:nown], cell_of[:nown], sx, sz,
+                                   (SUPPORT + SKIN) * self.h, ncx, cell_start)
+        # a ghost is read by a fluid particle within 3h of it, and, through the renormalised
+        # gradient of a ghost with beta > 0, by one within 6h: one or two cells
+        reach = 2 if self.mode == kdiff.MORRIS and self.ghost_beta.any() else 1
+        near = cells_near_fluid(cell_of[:nf], ncx, ncz, reach)
+        wet = np.flatnonzero(near[cell_of[nf:]])
+        node_x, node_z = gh["node_x"][wet], gh["node_z"][wet]
+        node_cell = query_cells(node_x, node_z, xmin, zmin, self.cell, ncx, ncz)
+        node_lists = (node_cell,) + pair_list(node_x, node_z, node_cell, sx, sz,
+                                              (SUPPORT + SKIN) * self.h, ncx, cell_start)
+        return {"order": order, "cell_start": cell_start, "cell_of": cell_of, "inv": inv,
+                "kind": kind[order], "kind_own": kind_own[order], "group": group[order],
+                "nbr_start": nbr_start, "nbr": nbr, "wet_ghosts": wet,
+                "node_lists": node_lists, "bin_x": sx, "bin_z": sz}
+
+    def _sources(self, x, z, u, w, rho, base=None):
         """Exchange the halo, bin owned + halo fluid + ghosts, fill the ghosts from their
         nodes; returns the sorted source arrays (a dict).
 
         ``x, z, u, w, rho`` are the owned particles' (stage) state; collective over ranks.
+        ``base``: the sources of the step's start, whose binning and neighbour lists the
+        stages reuse while no source has moved more than SKIN h / 2 since (the halo rows are
+        the same all step); past that the stage is binned afresh (``list_rebuilds``).
         """
         nown = len(x)
+        T = self.timer
         halo = self.slabs.exchange(self._packed((x, z, u, w, rho)))
+        T.lap("halo")
         nh = halo.shape[1]
         nf = nown + nh
         gh = self.ghosts
         ng = len(gh["x"])
-        xmin, zmin, ncx, ncz = self.grid
         allx = np.concatenate([x, halo[0], gh["x"]])
         allz = np.concatenate([z, halo[1], gh["z"]])
-        order, cell_start, cell_of = bin_particles(allx, allz, xmin, zmin, self.cell, ncx, ncz)
+        b = None
+        if base is not None:
+            b = base["binning"]
+            sx, sz = allx[b["order"]], allz[b["order"]]
+            if len(sx) and (np.max((sx - b["bin_x"]) ** 2 + (sz - b["bin_z"]) ** 2)
+                            > (0.5 * SKIN * self.h) ** 2):
+                b = None
+                self.list_rebuilds += 1
+        if b is None:
+            b = self._bin(allx, allz, nown, nf)
+            sx, sz = b["bin_x"], b["bin_z"]
+        order = b["order"]
         rho_f = np.concatenate([rho, halo[4]])
         p_f = self.c0 ** 2 * (rho_f - self.rho0)
-        kind = np.concatenate([np.zeros(nf, np.int8), np.ones(ng, np.int8)])
-        # gauges sum over owned particles only; the ranks' moments are added afterwards
-        kind_own = np.concatenate([np.zeros(nown, np.int8), np.ones(nh + ng, np.int8)])
         # where the visibility rule looks from: fluid from itself, a ghost from its anchor
         viewx = np.concatenate([x, halo[0], gh["anchor_x"]])
         viewz = np.concatenate([z, halo[1], gh["anchor_z"]])
-        group = np.concatenate([np.full(nf, -1, dtype=np.int64), gh["group"]])
         s = {
-            "x": allx[order], "z": allz[order], "kind": kind[order],
-            "kind_own": kind_own[order],
-            "vx": viewx[order], "vz": viewz[order], "group": group[order],
-            "order": order, "cell_start": cell_start, "cell_of": cell_of,
+            "x": sx, "z": sz, "kind": b["kind"], "kind_own": b["kind_own"],
+            "vx": viewx[order], "vz": viewz[order], "group": b["group"],
+            "order": order, "cell_start": b["cell_start"], "cell_of": b["cell_of"],
+            "inv": b["inv"], "binning": b,
             "grid": self.grid, "walls": self.walls, "beta_halo": halo[6].copy(),
         }
         # fluid values in sorted order; ghost slots are filled after the MLS step
@@ -554,17 +616,23 @@ class Simulation:
         m_all = np.concatenate([self.m, halo[5], self.ghost_m])
         srho = rho_all[order]
         sm = m_all[order]
-        inv = np.empty(nf + ng, dtype=np.int64)
-        inv[order] = np.arange(nf + ng)
-        s["inv"] = inv
+        T.lap("bin")
         if ng:
-            node_vals = np.empty((3, ng))
-            status = np.empty(ng, dtype=np.int64)
+            xmin, zmin, ncx, ncz = self.grid
+            # dry ghosts (no fluid near them) keep the MLS_EMPTY state: no loop reads them
+            wet = b["wet_ghosts"]
+            node_vals = np.zeros((3, ng))
+            status = np.full(ng, MLS_EMPTY, dtype=np.int64)
+            wet_vals = np.empty((3, len(wet)))
+            wet_status = np.empty(len(wet), dtype=np.int64)
+            nx_, nz_ = gh["node_x"][wet], gh["node_z"][wet]
             # ghost slots still hold rho0 here; MLS reads only the fluid entries
-            mls_interpolate(gh["node_x"], gh["node_z"], gh["node_x"], gh["node_z"], s["x"],
-                            s["z"], sm / srho, s["kind"], s["vx"], s["vz"], s["group"], vals,
-                            xmin, zmin, self.cell, ncx, cell_start, self.walls, self.h,
-                            node_vals, status)
+            mls_interpolate(nx_, nz_, nx_, nz_, sx, sz, sm / srho, s["kind"], s["vx"], s["vz"],
+                            s["group"], vals, xmin, zmin, self.cell, ncx, b["cell_start"],
+                            self.walls, self.h, wet_vals, wet_status, lists=b["node_lists"])
+            node_vals[:, wet] = wet_vals
+            status[wet] = wet_status
+            T.lap("ghost_mls")
             gp = np.empty(ng)
             grho = np.empty(ng)
             gu = np.empty(ng)
@@ -572,7 +640,7 @@ class Simulation:
             fill_ghosts(node_vals, status, gh["ds"], gh["dn"], gh["nx"], gh["nz"], self.ghost_uw,
                         self.ghost_ww, self.ghost_awx, self.ghost_awz, self.gx, self.gz,
                         self.rho0, self.c0, self.no_slip, gp, grho, gu, gw)
-            gpos = inv[nf:]
+            gpos = b["inv"][nf:]
             vals[0, gpos] = gp
             vals[1, gpos] = gu
             vals[2, gpos] = gw
@@ -584,21 +652,24 @@ class Simulation:
         s["V"] = sm / srho
         s["vals"] = vals
         s["fluid_p"] = p_f[:nown]
+        T.lap("ghost_fill")
         return s
 
-    def _rates(self, x, z, u, w, rho, s):
+    def _rates(self, x, z, u, w, rho, s, pimax=None):
+        """Time derivatives of the stage state from its sources ``s`` (:class:`Rates`);
+        ``pimax``, when given (float64[nf]), receives max_j |pi_ij| for the time step."""
         nf = len(x)
         drho = np.empty(nf)
         ax = np.empty(nf)
         az = np.empty(nf)
         vx = np.empty(nf)
         vz = np.empty(nf)
-        pim = np.empty(nf)
-        npairs = fluid_rates(x, z, u, w, rho, s["fluid_p"], s["cell_of"][:nf], s["x"], s["z"],
-                             s["u"], s["w"], s["p"], s["V"], s["vx"], s["vz"], s["group"],
-                             s["grid"][2], s["cell_start"], s["walls"], self.h, self.c0,
-                             self.rho0, self.alpha, self.eps_xsph, self.gx, self.gz, drho, ax,
-                             az, vx, vz, pim)
+        b = s["binning"]
+        npairs = fluid_rates(x, z, u, w, rho, s["fluid_p"], s["cell_of"][:nf], b["nbr_start"],
+                             b["nbr"], s["x"], s["z"], s["u"], s["w"], s["p"], s["V"], s["vx"],
+                             s["vz"], s["group"], s["walls"], self.h, self.c0, self.rho0,
+                             self.alpha, self.eps_xsph, self.gx, self.gz, drho, ax, az, vx, vz,
+                             np.empty(0) if pimax is None else pimax)
         self.pair_count += npairs
         if self.damping is not None:
             (x0, x1), sigma = self.damping
@@ -606,7 +677,8 @@ class Simulation:
             rate = sigma * f * f
             ax -= rate * u
             az -= rate * w
-        return vx, vz, ax, az, drho, pim
+        self.timer.lap("rates")
+        return Rates(vx, vz, ax, az, drho)
 
     def _diffusion(self, x, z, rho, s, dt):
         """The frozen term D_i from the start-of-step state (docs/model.md, Density diffusion)."""
@@ -632,10 +704,12 @@ class Simulation:
             coef = 2.0 * (self.delta * (self.c0 + lam) / (self.cfl * self.c0)) * dt
         else:
             coef = self.scene["numerics"]["delta_fe"] * self.c0
-        kdiff.diffusion_rate(x, z, rho, s["fluid_p"], self.beta, s["cell_of"][:nf], s["x"],
-                             s["z"], s["rho"], s["p"], s["V"], sbeta, sgx, sgz, sgx[fpos],
-                             sgz[fpos], s["vx"], s["vz"], s["group"], s["grid"][2],
-                             s["cell_start"], s["walls"], self.h, self.c0, coef, self.mode, D)
+        b = s["binning"]
+        kdiff.diffusion_rate(x, z, rho, s["fluid_p"], self.beta, s["cell_of"][:nf],
+                             b["nbr_start"], b["nbr"], s["x"], s["z"], s["rho"], s["p"], s["V"],
+                             sbeta, sgx, sgz, sgx[fpos], sgz[fpos], s["vx"], s["vz"], s["group"],
+                             s["walls"], self.h, self.c0, coef, self.mode, D)
+        self.timer.lap("diffusion")
         return D
 
     def time_step(self, u, w, ax, az, pim):
@@ -673,48 +747,50 @@ class Simulation:
         Collective: every rank calls it.  Afterwards particles that crossed a face have
         migrated, and every ``parallel.rebalance_every`` steps the faces may be re-cut.
         """
+        T = self.timer
+        T.mark()
         if self.diffusion == "HY":
             # beta is a field of position: particles carry the value of where they are
             self.beta = beta_field(self.scene, self.x, self.z, self.structure_segments, self.h)
         self._reorder()
         self.slabs.plan(self.x)
+        T.lap("reorder")
         x0, z0, u0, w0, r0 = self.x, self.z, self.u, self.w, self.rho
         self._move_bodies(self.t)
         s = self._sources(x0, z0, u0, w0, r0)
-        k1 = self._rates(x0, z0, u0, w0, r0, s)
-        dt = self.time_step(u0, w0, k1[2], k1[3], k1[5])
+        pim = np.empty(len(x0))
+        k1 = self._rates(x0, z0, u0, w0, r0, s, pimax=pim)
+        dt = self.time_step(u0, w0, k1.u, k1.w, pim)
         if t_stop is not None and self.t + dt > t_stop:
             dt = max(t_stop - self.t, 1e-300)
+        T.lap("time_step")
         D = self._diffusion(x0, z0, r0, s, dt)
-        acc = [np.array(k1[i]) for i in range(4)] + [k1[4] + D]
-        kp = k1
-        for frac, weight in ((0.5, 2.0), (0.5, 2.0), (1.0, 1.0)):
-            xs = x0 + frac * dt * kp[0]
-            zs = z0 + frac * dt * kp[1]
-            us = u0 + frac * dt * kp[2]
-            ws = w0 + frac * dt * kp[3]
-            rs = r0 + frac * dt * (kp[4] + D)
+        state0 = (x0, z0, u0, w0, r0)
+        k = k1._replace(rho=k1.rho + D)  # the diffusive term is frozen over the step
+        acc = [np.array(a) for a in k]
+        for frac, weight in RK4_STAGES:
+            xs, zs, us, ws, rs = (a0 + frac * dt * ka for a0, ka in zip(state0, k))
             self._move_bodies(self.t + frac * dt)
-            kp = self._rates(xs, zs, us, ws, rs, self._sources(xs, zs, us, ws, rs))
-            for i in range(4):
-                acc[i] += weight * kp[i]
-            acc[4] += weight * (kp[4] + D)
-        self.x = x0 + dt / 6.0 * acc[0]
-        self.z = z0 + dt / 6.0 * acc[1]
-        self.u = u0 + dt / 6.0 * acc[2]
-        self.w = w0 + dt / 6.0 * acc[3]
-        self.rho = r0 + dt / 6.0 * acc[4]
+            T.lap("update")
+            kp = self._rates(xs, zs, us, ws, rs, self._sources(xs, zs, us, ws, rs, base=s))
+            k = kp._replace(rho=kp.rho + D)
+            for a, ka in zip(acc, k):
+                a += weight * ka
+        self.x, self.z, self.u, self.w, self.rho = (a0 + dt / 6.0 * a
+                                                    for a0, a in zip(state0, acc))
         self.t += dt
         self._move_bodies(self.t)
         self.dt = dt
         self.dt_sum += dt
         self.step_count += 1
+        T.lap("update")
         self._return_to_fluid(x0, z0)
         self._check_state()
         self.migrate()
         every = self.scene["parallel"]["rebalance_every"]
         if every and self.step_count % every == 0:
             self.rebalance()
+        T.lap("post")
         return s
 
     def _return_to_fluid(self, x_start=None, z_start=None):
@@ -803,6 +879,7 @@ class Simulation:
             return np.zeros(0)
         if s is None:
             s = self._sources(self.x, self.z, self.u, self.w, self.rho)
+        self.timer.mark()
         # pressure, and the velocity where a gauge asks for it (the moments of u and w)
         nfield = 3 if len(vel) else 1
         mom = np.empty((len(qx), N_MATRIX + 3 * nfield))
@@ -810,9 +887,12 @@ class Simulation:
         xmin, zmin, ncx, ncz = s["grid"]
         walls = s["walls"]
         qvx, qvz = self.gauge_view
-        mls_moments(qx, qz, qvx, qvz, s["x"], s["z"], s["V"], s["kind_own"], s["vx"], s["vz"],
-                    s["group"], s["vals"][:nfield], xmin, zmin, self.cell, ncx, s["cell_start"],
-                    walls, self.h, mom)
+        qcell = query_cells(qx, qz, xmin, zmin, self.cell, ncx, ncz)
+        nbr_start, nbr = pair_list(qx, qz, qcell, s["x"], s["z"], SUPPORT * self.h, ncx,
+                                   s["cell_start"])
+        mls_moments(qx, qz, qvx, qvz, qcell, nbr_start, nbr, s["x"], s["z"], s["V"],
+                    s["kind_own"], s["vx"], s["vz"], s["group"], s["vals"][:nfield], walls,
+                    self.h, mom)
         mom = self.reducer.sum(mom)
         out = np.empty((nfield, nq))
         status = np.empty(nq, dtype=np.int64)
@@ -820,6 +900,7 @@ class Simulation:
         self.eta_sample = self.gauges.elevation(mom[nq:, 0])
         if len(vel):
             self.velocity_sample = out[1:3, vel].copy()
+        self.timer.lap("gauges")
         return out[0]
 
     def diagnostics(self):

@@ -11,11 +11,14 @@ import math
 
 import numpy as np
 import pytest
+from numba import njit
 
 from psph.kernels import diffusion as kdiff
-from psph.kernels.kernel import H_OVER_DX, SUPPORT, W, W_array, dW, kernel_constant
+from psph.kernels.kernel import (H_OVER_DX, SUPPORT, W, W_array, dW, exp_neg, gaussian,
+                                 kernel_constant)
 from psph.kernels.mls import MLS_EMPTY, MLS_LINEAR, MLS_SHEPARD, mls_interpolate
-from psph.kernels.neighbours import bin_particles, cell_size, grid_for, neighbour_lists
+from psph.kernels.neighbours import (SKIN, bin_particles, cell_size, grid_for, neighbour_lists,
+                                    pair_list)
 from psph.kernels.visibility import no_walls
 from psph.scene import SceneError, resolve
 from psph.simulation import Simulation
@@ -52,6 +55,8 @@ class _Binned:
         # no thin solids: every source is seen from itself, fluid group -1
         self.walls = no_walls(self.ncx * self.ncz)
         self.group = np.full(len(self.sx), -1, dtype=np.int64)
+        self.nbr_start, self.nbr = pair_list(self.x, self.z, self.cell_of, self.sx, self.sz,
+                                             (SUPPORT + SKIN) * h, self.ncx, self.cell_start)
 
     def sort(self, a):
         return np.ascontiguousarray(np.asarray(a)[..., self.order])
@@ -108,6 +113,38 @@ def test_kernel_constant_value():
     h = 0.3
     assert kernel_constant(h) == pytest.approx(1.0 / (math.pi * h * h * (1.0 - math.exp(-9.0))),
                                                rel=1e-14)  # same formula: round-off only
+
+
+def test_exp_neg_matches_libm_over_the_support():
+    """The pair loops' exp(-x), x = r^2/h^2 in [0, 9], against libm on a dense grid."""
+    x = np.concatenate([np.linspace(0.0, 9.0, 200001), [np.nextafter(9.0, 0.0), 9.0]])
+    approx = _exp_neg_array(x)
+    # tolerance 1e-12 relative (docs/performance.md): the degree-10 Taylor remainder is
+    # below 1e-14 on |y| <= 9/32, the four squarings multiply it by 16, and the Horner
+    # evaluation adds a few ulp; measured 5e-13
+    assert np.max(np.abs(approx / np.exp(-x) - 1.0)) < 1e-12
+    # the kernel built on it is the kernel of the docs to the same accuracy
+    h = 0.07
+    r2 = x * h * h
+    assert np.allclose(_gaussian_array(r2, 1.0 / (h * h), kernel_constant(h)),
+                       W_array(np.sqrt(r2), h) + (x >= 9.0) * kernel_constant(h) * np.exp(-x),
+                       rtol=1e-12, atol=0.0)
+
+
+@njit
+def _exp_neg_array(x):
+    out = np.empty_like(x)
+    for i in range(x.shape[0]):
+        out[i] = exp_neg(x[i])
+    return out
+
+
+@njit
+def _gaussian_array(r2, inv_h2, C):
+    out = np.empty_like(r2)
+    for i in range(r2.shape[0]):
+        out[i] = gaussian(r2[i], inv_h2, C)
+    return out
 
 
 @pytest.mark.parametrize("q", [0.05, 0.3, 0.7, 1.0, 1.5, 2.2, 2.9, 2.99])
@@ -411,10 +448,10 @@ def _diffusion(b, rho, p, beta, gxs, gzs, coef, mode):
     """diffusion_rate on a pure-fluid set: sources are the fluid itself, sorted."""
     nf = len(b.x)
     D = np.empty(nf)
-    kdiff.diffusion_rate(b.x, b.z, rho, p, beta, b.cell_of, b.sx, b.sz, b.sort(rho), b.sort(p),
-                         b.sort(DX * DX * RHO0 / rho), b.sort(beta), gxs, gzs,
-                         np.ascontiguousarray(gxs[b.inv]), np.ascontiguousarray(gzs[b.inv]),
-                         b.sx, b.sz, b.group, b.ncx, b.cell_start, b.walls, b.h, C0, coef, mode, D)
+    kdiff.diffusion_rate(b.x, b.z, rho, p, beta, b.cell_of, b.nbr_start, b.nbr, b.sx, b.sz,
+                         b.sort(rho), b.sort(p), b.sort(DX * DX * RHO0 / rho), b.sort(beta), gxs,
+                         gzs, np.ascontiguousarray(gxs[b.inv]), np.ascontiguousarray(gzs[b.inv]),
+                         b.sx, b.sz, b.group, b.walls, b.h, C0, coef, mode, D)
     return D
 
 
@@ -544,7 +581,7 @@ def test_rates_conserve_momentum_and_angular_momentum(xsph):
     """Pair forces are antisymmetric and central: sum m a = 0 and sum m r x a = 0."""
     sim = _free_patch(xsph)
     s = sim._sources(sim.x, sim.z, sim.u, sim.w, sim.rho)
-    vx, vz, ax, az, drho, pim = sim._rates(sim.x, sim.z, sim.u, sim.w, sim.rho, s)
+    vx, vz, ax, az, drho = sim._rates(sim.x, sim.z, sim.u, sim.w, sim.rho, s)
     m = sim.m
     fx, fz = m * ax, m * az
     ref = np.abs(fx).sum() + np.abs(fz).sum()

@@ -20,10 +20,11 @@ Formulation codes (see :data:`FORMULATIONS`):
 """
 import math
 
+import numpy as np
 from numba import njit, prange
 
 from .kernel import SUPPORT, gaussian, kernel_constant
-from .neighbours import row_range
+from .neighbours import BLOCK, longest_list, row_range
 from .visibility import hidden
 
 NONE = 0
@@ -120,12 +121,15 @@ def renormalised_gradient(sx, sz, srho, sV, sbeta, svx, svz, sgrp, scell, ncx, c
 
 
 @njit(parallel=True, cache=True, fastmath=True)
-def diffusion_rate(x, z, rho, p, beta, cell_of, sx, sz, srho, sp, sV, sbeta, sgx, sgz,
-                   gxi, gzi, svx, svz, sgrp, ncx, cell_start, walls, h, c0, coef, mode, D):
+def diffusion_rate(x, z, rho, p, beta, cell_of, nbr_start, nbr, sx, sz, srho, sp, sV, sbeta, sgx,
+                   sgz, gxi, gzi, svx, svz, sgrp, walls, h, c0, coef, mode, D):
     """Frozen diffusive term D_i for every fluid particle (writes ``D``).
 
     Parameters
     ----------
+    cell_of, nbr_start, nbr
+        Binned cell and candidate sources of each fluid particle
+        (:func:`psph.kernels.neighbours.pair_list`).
     gxi, gzi : float64[nf]
         Renormalised gradient of each fluid particle (zero where unused).
     coef : float
@@ -136,49 +140,60 @@ def diffusion_rate(x, z, rho, p, beta, cell_of, sx, sz, srho, sp, sV, sbeta, sgx
         Visibility across thin solids (:mod:`psph.kernels.visibility`).
     """
     nf = x.shape[0]
-    ncz = (cell_start.shape[0] - 1) // ncx
-    h2 = h * h
-    inv_h2 = 1.0 / h2
+    inv_h2 = 1.0 / (h * h)
     r2max = (SUPPORT * h) ** 2
+    far = 2.0 * SUPPORT * h
     C = kernel_constant(h)
     wall_start, cell_faces, faces, allow = walls
-    for i in prange(nf):
-        if mode == NONE:
-            D[i] = 0.0
-            continue
-        xi = x[i]
-        zi = z[i]
-        ri = rho[i]
-        pi_ = p[i]
-        bgx = beta[i] * gxi[i]
-        bgz = beta[i] * gzi[i]
-        ci = cell_of[i]
-        cz = ci // ncx
-        cx = ci - cz * ncx
-        wlo = wall_start[ci]
-        whi = wall_start[ci + 1]
-        s = 0.0
-        for dzc in range(-1, 2):
-            lo, hi = row_range(cx, cz + dzc, ncx, ncz, cell_start)
-            for j in range(lo, hi):
-                rx = xi - sx[j]
-                rz = zi - sz[j]
+    nmax = longest_list(nbr_start)
+    for blk in prange((nf + BLOCK - 1) // BLOCK):
+        # gather buffers: r_ij, the density or pressure difference, beta G summed, V_j
+        b = np.empty((6, nmax))
+        brx, brz, bdf, bgx, bgz, bV = b[0], b[1], b[2], b[3], b[4], b[5]
+        for i in range(blk * BLOCK, min(nf, (blk + 1) * BLOCK)):
+            if mode == NONE:
+                D[i] = 0.0
+                continue
+            xi = x[i]
+            zi = z[i]
+            fi = p[i] if mode == GR else rho[i]
+            bgxi = beta[i] * gxi[i]
+            bgzi = beta[i] * gzi[i]
+            ci = cell_of[i]
+            wlo = wall_start[ci]
+            whi = wall_start[ci + 1]
+            k0 = nbr_start[i]
+            n = nbr_start[i + 1] - k0
+            for k in range(n):
+                j = nbr[k0 + k]
+                brx[k] = xi - sx[j]
+                brz[k] = zi - sz[j]
+                bdf[k] = (sp[j] if mode == GR else srho[j]) - fi
+                bgx[k] = bgxi + sbeta[j] * sgx[j]
+                bgz[k] = bgzi + sbeta[j] * sgz[j]
+                bV[k] = sV[j]
+            if whi > wlo:
+                for k in range(n):
+                    j = nbr[k0 + k]
+                    if brx[k] * brx[k] + brz[k] * brz[k] < r2max and hidden(
+                            xi, zi, -1, svx[j], svz[j], sgrp[j], wlo, whi, cell_faces, faces,
+                            allow):
+                        brx[k] = far
+            s = 0.0
+            for k in range(n):
+                rx = brx[k]
+                rz = brz[k]
                 r2 = rx * rx + rz * rz
-                if r2 >= r2max or r2 == 0.0:
-                    continue
-                Vj = sV[j]
-                if whi > wlo:
-                    if hidden(xi, zi, -1, svx[j], svz[j], sgrp[j], wlo, whi, cell_faces, faces,
-                              allow):
-                        continue
+                inside = r2 < r2max and r2 > 0.0
+                # a source beyond 3h (or i itself) weighs nothing: V_j = 0 zeroes its term
+                Vj = bV[k] if inside else 0.0
+                r2 = r2 if inside else r2max
                 FV = -2.0 * gaussian(r2, inv_h2, C) * inv_h2 * Vj
                 if mode == MORRIS:
                     # psi . grad W = -2 (rho_j - rho_i) F - (bG_i + bG_j) . r_ij F
-                    bsx = bgx + sbeta[j] * sgx[j]
-                    bsz = bgz + sbeta[j] * sgz[j]
-                    s += -(2.0 * (srho[j] - ri) + bsx * rx + bsz * rz) * FV
+                    s += -(2.0 * bdf[k] + bgx[k] * rx + bgz[k] * rz) * FV
                 elif mode == GR:
-                    s += -(sp[j] - pi_) * FV
+                    s += -bdf[k] * FV
                 else:
-                    s += -(srho[j] - ri) * FV * math.sqrt(r2)
-        D[i] = coef * s
+                    s += -bdf[k] * FV * math.sqrt(r2)
+            D[i] = coef * s

@@ -24,7 +24,7 @@ import numpy as np
 from numba import njit, prange
 
 from .kernel import SUPPORT, gaussian, kernel_constant
-from .neighbours import cell_coords, row_range
+from .neighbours import BLOCK, longest_list, pair_list, query_cells
 from .visibility import hidden
 
 MLS_LINEAR = 0
@@ -60,64 +60,112 @@ def _inv3_sym(a, b, c, d, e, f):
 N_MATRIX = 6
 
 
-# no fastmath: numba would compile the inlined cell_coords with the caller's flags and could
-# place a query on a cell boundary one cell away from where bin_particles put a particle
-@njit(parallel=True, cache=True)
-def mls_moments(qx, qz, qvx, qvz, sx, sz, sV, skind, svx, svz, sgrp, fields, xmin, zmin, cell,
-                ncx, cell_start, walls, h, mom):
-    """MLS moment sums at the query points over the sources with ``skind == 0``.
+#: Fields one MLS call interpolates at most (pressure and the two velocity components).
+MAX_FIELDS = 3
+
+
+@njit(parallel=True, cache=True, fastmath=True)
+def mls_moments(qx, qz, qvx, qvz, qcell, nbr_start, nbr, sx, sz, sV, skind, svx, svz, sgrp,
+                fields, walls, h, mom):
+    """MLS moment sums at the query points over the listed sources with ``skind == 0``.
 
     With P_j = [1, px, pz] = [1, (x_j - x0)/h, (z_j - z0)/h] and wv = W_j V_j, row q of
     ``mom`` (float64[nq, 6 + 3 nfield]) receives the upper triangle of M = sum wv P P^T
     (m00, m01, m02, m11, m12, m22) and, for each field f, sum wv P f_j.  Moments add across
     disjoint source sets, which is what makes the parallel gauge exact.  A query is seen from
     ``(qvx, qvz)`` (a gauge on a face: a hair into the fluid), and sources hidden from it by a
-    thin solid are left out (:mod:`psph.kernels.visibility`).
+    thin solid are left out (:mod:`psph.kernels.visibility`).  ``qcell`` is each query's
+    cell and ``nbr_start, nbr`` its candidate sources
+    (:func:`psph.kernels.neighbours.pair_list`); at most :data:`MAX_FIELDS` fields.
+    As in the rate loops the candidates are gathered first and a source that does not count
+    (beyond 3h, not fluid, hidden) weighs nothing, so the sums have no branch.
     """
     nq = qx.shape[0]
     nfield = fields.shape[0]
-    ncz = (cell_start.shape[0] - 1) // ncx
-    h2 = h * h
-    inv_h2 = 1.0 / h2
+    if nfield > MAX_FIELDS:
+        raise ValueError("mls_moments: at most 3 fields")
     r2max = (SUPPORT * h) ** 2
+    inv_h = 1.0 / h
+    inv_h2 = inv_h * inv_h
     C = kernel_constant(h)
     wall_start, cell_faces, faces, allow = walls
-    for q in prange(nq):
-        x0 = qx[q]
-        z0 = qz[q]
-        for c in range(mom.shape[1]):
-            mom[q, c] = 0.0
-        cx, cz = cell_coords(x0, z0, xmin, zmin, cell, ncx, ncz)
-        cq = cz * ncx + cx
-        wlo = wall_start[cq]
-        whi = wall_start[cq + 1]
-        for dzc in range(-1, 2):
-            lo, hi = row_range(cx, cz + dzc, ncx, ncz, cell_start)
-            for j in range(lo, hi):
-                if skind[j] != 0:
-                    continue
-                rx = sx[j] - x0
-                rz = sz[j] - z0
-                r2 = rx * rx + rz * rz
-                if r2 >= r2max:
-                    continue
-                if whi > wlo and hidden(qvx[q], qvz[q], -1, svx[j], svz[j], sgrp[j], wlo, whi,
-                                        cell_faces, faces, allow):
-                    continue
-                wv = gaussian(r2, inv_h2, C) * sV[j]
-                px = rx / h
-                pz = rz / h
-                mom[q, 0] += wv
-                mom[q, 1] += wv * px
-                mom[q, 2] += wv * pz
-                mom[q, 3] += wv * px * px
-                mom[q, 4] += wv * px * pz
-                mom[q, 5] += wv * pz * pz
+    nmax = longest_list(nbr_start)
+    for blk in prange((nq + BLOCK - 1) // BLOCK):
+        b = np.zeros((3 + MAX_FIELDS, nmax))
+        brx, brz, bV = b[0], b[1], b[2]
+        for q in range(blk * BLOCK, min(nq, (blk + 1) * BLOCK)):
+            x0 = qx[q]
+            z0 = qz[q]
+            cq = qcell[q]
+            wlo = wall_start[cq]
+            whi = wall_start[cq + 1]
+            k0 = nbr_start[q]
+            n = nbr_start[q + 1] - k0
+            for k in range(n):
+                j = nbr[k0 + k]
+                brx[k] = sx[j] - x0
+                brz[k] = sz[j] - z0
+                bV[k] = sV[j] if skind[j] == 0 else 0.0
                 for f in range(nfield):
-                    v = wv * fields[f, j]
-                    mom[q, N_MATRIX + 3 * f] += v
-                    mom[q, N_MATRIX + 3 * f + 1] += v * px
-                    mom[q, N_MATRIX + 3 * f + 2] += v * pz
+                    b[3 + f, k] = fields[f, j]
+            if whi > wlo:
+                for k in range(n):
+                    j = nbr[k0 + k]
+                    if (bV[k] != 0.0 and brx[k] * brx[k] + brz[k] * brz[k] < r2max
+                            and hidden(qvx[q], qvz[q], -1, svx[j], svz[j], sgrp[j], wlo, whi,
+                                       cell_faces, faces, allow)):
+                        bV[k] = 0.0
+            m0 = 0.0
+            m1 = 0.0
+            m2 = 0.0
+            m3 = 0.0
+            m4 = 0.0
+            m5 = 0.0
+            f0 = 0.0
+            f1 = 0.0
+            f2 = 0.0
+            g0 = 0.0
+            g1 = 0.0
+            g2 = 0.0
+            e0 = 0.0
+            e1 = 0.0
+            e2 = 0.0
+            bf0, bf1, bf2 = b[3], b[3 + min(1, nfield - 1)], b[3 + min(2, nfield - 1)]
+            for k in range(n):
+                rx = brx[k]
+                rz = brz[k]
+                r2 = rx * rx + rz * rz
+                inside = r2 < r2max
+                wv = gaussian(r2 if inside else r2max, inv_h2, C) * (bV[k] if inside else 0.0)
+                px = rx * inv_h
+                pz = rz * inv_h
+                m0 += wv
+                m1 += wv * px
+                m2 += wv * pz
+                m3 += wv * px * px
+                m4 += wv * px * pz
+                m5 += wv * pz * pz
+                v = wv * bf0[k]
+                f0 += v
+                f1 += v * px
+                f2 += v * pz
+                v = wv * bf1[k]
+                g0 += v
+                g1 += v * px
+                g2 += v * pz
+                v = wv * bf2[k]
+                e0 += v
+                e1 += v * px
+                e2 += v * pz
+            mom[q, 0] = m0
+            mom[q, 1] = m1
+            mom[q, 2] = m2
+            mom[q, 3] = m3
+            mom[q, 4] = m4
+            mom[q, 5] = m5
+            sums = (f0, f1, f2, g0, g1, g2, e0, e1, e2)
+            for c in range(3 * nfield):
+                mom[q, N_MATRIX + c] = sums[c]
 
 
 @njit(parallel=True, cache=True)
@@ -165,7 +213,7 @@ def mls_solve(mom, out, status):
 
 
 def mls_interpolate(qx, qz, qvx, qvz, sx, sz, sV, skind, svx, svz, sgrp, fields, xmin, zmin,
-                    cell, ncx, cell_start, walls, h, out, status):
+                    cell, ncx, cell_start, walls, h, out, status, lists=None):
     """Interpolate ``fields`` (float64[nfield, ns], sorted-source order) at the query points.
 
     Only sources with ``skind == 0`` (fluid, including halo fluid) contribute; moments and
@@ -179,8 +227,16 @@ def mls_interpolate(qx, qz, qvx, qvz, sx, sz, sV, skind, svx, svz, sgrp, fields,
         Interpolated values (output).
     status : int64[nq]
         MLS_LINEAR, MLS_SHEPARD or MLS_EMPTY per point (output).
+    lists : tuple, optional
+        ``(qcell, nbr_start, nbr)`` of the queries, when the caller has them (a step keeps
+        the ghost nodes' lists over its stages); else they are built here.
     """
+    if lists is None:
+        ncz = (len(cell_start) - 1) // ncx
+        qcell = query_cells(qx, qz, xmin, zmin, cell, ncx, ncz)
+        lists = (qcell,) + pair_list(qx, qz, qcell, sx, sz, SUPPORT * h, ncx, cell_start)
+    qcell, nbr_start, nbr = lists
     mom = np.empty((len(qx), N_MATRIX + 3 * fields.shape[0]))
-    mls_moments(qx, qz, qvx, qvz, sx, sz, sV, skind, svx, svz, sgrp, fields, xmin, zmin, cell,
-                ncx, cell_start, walls, h, mom)
+    mls_moments(qx, qz, qvx, qvz, qcell, nbr_start, nbr, sx, sz, sV, skind, svx, svz, sgrp,
+                fields, walls, h, mom)
     mls_solve(mom, out, status)

@@ -10,37 +10,49 @@ For every fluid particle i (a gather over the sorted sources j = fluid and wall 
 
 with grad_i W_ij = F(r) r_ij and F = W'/r = -2 W / h^2 (see :mod:`psph.kernels.kernel`).
 ``pimax_i = max_j |pi_ij|`` feeds the time-step rule lambda = max_i (|u_i| + h pimax_i).
+
+The sources of particle i are its neighbour list (:func:`psph.kernels.neighbours.pair_list`),
+of which about 80 % lie within 3h; a source beyond 3h gets V_j = 0, which zeroes all its
+terms, so the sum has no branch (docs/performance.md).
 """
+import numpy as np
 from numba import njit, prange
 
 from .kernel import SUPPORT, gaussian, kernel_constant
-from .neighbours import row_range
+from .neighbours import BLOCK, longest_list
 from .visibility import hidden
 
 
 @njit(parallel=True, cache=True, fastmath=True)
-def fluid_rates(x, z, u, w, rho, p, cell_of, sx, sz, su, sw, sp, sV, svx, svz, sgrp, ncx,
-                cell_start, walls, h, c0, rho0, alpha, eps_xsph, gx, gz,
-                drho, ax, az, vx, vz, pimax):
+def fluid_rates(x, z, u, w, rho, p, cell_of, nbr_start, nbr, sx, sz, su, sw, sp, sV, svx, svz,
+                sgrp, walls, h, c0, rho0, alpha, eps_xsph, gx, gz, drho, ax, az, vx, vz, pimax):
     """Evaluate the non-diffusive rates for all fluid particles (writes the output arrays).
+
+    Each particle's sources are first gathered into a contiguous buffer of the thread
+    (relative position, velocity difference, p_i + p_j, V_j; a source hidden by a thin
+    solid is placed beyond the support), then summed by a loop without branches or
+    indirection that the compiler turns into SIMD code (docs/performance.md).
 
     Parameters
     ----------
     x, z, u, w, rho, p : float64[nf]
         Fluid state, in fluid order.
     cell_of : int64[nf]
-        Cell of each fluid particle (row-major, x fastest).
+        Cell of each fluid particle (row-major, x fastest) when the sources were binned.
+    nbr_start, nbr : int64[nf + 1], int32[:]
+        Each particle's candidate sources (:func:`psph.kernels.neighbours.pair_list`, built
+        with the skin at the step's start); the loop keeps those within 3h now.
     sx, sz, su, sw, sp, sV : float64[ns]
         Sources (fluid, halo and ghosts) sorted by cell; ``sV = m / rho``.
     svx, svz, sgrp : float64[ns], float64[ns], int64[ns]
         View points and groups of the sources (:mod:`psph.kernels.visibility`).
-    ncx, cell_start : int, int64[ncells + 1]
-        Grid width and CSR offsets of the sorted sources.
     walls : tuple
         ``(wall_start, cell_faces, faces, allow)``: the thin faces near each cell
         (:mod:`psph.kernels.visibility`).
-    drho, ax, az, vx, vz, pimax : float64[nf]
+    drho, ax, az, vx, vz : float64[nf]
         Outputs.
+    pimax : float64[nf] or float64[0]
+        ``max_j |pi_ij|`` (the time step's lambda, eq. 10), written when not empty.
 
     Returns
     -------
@@ -48,68 +60,82 @@ def fluid_rates(x, z, u, w, rho, p, cell_of, sx, sz, su, sw, sp, sV, svx, svz, s
         Number of pair interactions evaluated (pairs within 3h, both orders counted).
     """
     nf = x.shape[0]
-    ncz = (cell_start.shape[0] - 1) // ncx
-    h2 = h * h
     r2max = (SUPPORT * h) ** 2
+    far = 2.0 * SUPPORT * h
     C = kernel_constant(h)
-    inv_h2 = 1.0 / h2
+    inv_h2 = 1.0 / (h * h)
     visc = alpha * h * c0 * rho0
+    want_pimax = pimax.shape[0] > 0
     wall_start, cell_faces, faces, allow = walls
+    nmax = longest_list(nbr_start)
     npairs = 0
-    for i in prange(nf):
-        xi = x[i]
-        zi = z[i]
-        ui = u[i]
-        wi = w[i]
-        pi_ = p[i]
-        ci = cell_of[i]
-        cz = ci // ncx
-        cx = ci - cz * ncx
-        wlo = wall_start[ci]
-        whi = wall_start[ci + 1]
-        s_cont = 0.0
-        s_ax = 0.0
-        s_az = 0.0
-        s_vx = 0.0
-        s_vz = 0.0
-        pim = 0.0
-        cnt = 0
-        for dzc in range(-1, 2):
-            lo, hi = row_range(cx, cz + dzc, ncx, ncz, cell_start)
-            for j in range(lo, hi):
-                rx = xi - sx[j]
-                rz = zi - sz[j]
+    for blk in prange((nf + BLOCK - 1) // BLOCK):
+        b = np.empty((6, nmax))
+        brx, brz, bdu, bdw, bps, bV = b[0], b[1], b[2], b[3], b[4], b[5]
+        for i in range(blk * BLOCK, min(nf, (blk + 1) * BLOCK)):
+            xi = x[i]
+            zi = z[i]
+            ui = u[i]
+            wi = w[i]
+            pi_ = p[i]
+            ci = cell_of[i]
+            wlo = wall_start[ci]
+            whi = wall_start[ci + 1]
+            k0 = nbr_start[i]
+            n = nbr_start[i + 1] - k0
+            for k in range(n):
+                j = nbr[k0 + k]
+                brx[k] = xi - sx[j]
+                brz[k] = zi - sz[j]
+                bdu[k] = su[j] - ui
+                bdw[k] = sw[j] - wi
+                bps[k] = pi_ + sp[j]
+                bV[k] = sV[j]
+            if whi > wlo:
+                for k in range(n):
+                    j = nbr[k0 + k]
+                    if brx[k] * brx[k] + brz[k] * brz[k] < r2max and hidden(
+                            xi, zi, -1, svx[j], svz[j], sgrp[j], wlo, whi, cell_faces, faces, allow):
+                        brx[k] = far
+            s_cont = 0.0
+            s_ax = 0.0
+            s_az = 0.0
+            s_vx = 0.0
+            s_vz = 0.0
+            cnt = 0
+            for k in range(n):
+                rx = brx[k]
+                rz = brz[k]
                 r2 = rx * rx + rz * rz
-                if r2 >= r2max or r2 == 0.0:
-                    continue
-                Vj = sV[j]
-                if whi > wlo:
-                    if hidden(xi, zi, -1, svx[j], svz[j], sgrp[j], wlo, whi, cell_faces, faces,
-                              allow):
-                        continue
-                cnt += 1
+                inside = r2 < r2max and r2 > 0.0
+                cnt += 1 if inside else 0
+                # a source beyond 3h (or i itself) weighs nothing: V_j = 0 zeroes its terms
+                Vj = bV[k] if inside else 0.0
+                r2 = r2 if inside else r2max
+                du = bdu[k]
+                dw = bdw[k]
                 Wij = gaussian(r2, inv_h2, C)
-                F = -2.0 * Wij / h2
-                du = su[j] - ui
-                dw = sw[j] - wi
+                FV = -2.0 * Wij * inv_h2 * Vj
                 udotr = du * rx + dw * rz
                 # (u_j - u_i) . grad_i W = F (u_j - u_i) . r_ij
-                s_cont += udotr * F * Vj
+                s_cont += udotr * FV
                 pij = -udotr / r2
-                apij = abs(pij)
-                if apij > pim:
-                    pim = apij
-                coef = (-(pi_ + sp[j]) + visc * pij) * F * Vj
+                coef = (-bps[k] + visc * pij) * FV
                 s_ax += coef * rx
                 s_az += coef * rz
                 s_vx += du * Wij * Vj
                 s_vz += dw * Wij * Vj
-        rhoi = rho[i]
-        drho[i] = -rhoi * s_cont
-        ax[i] = s_ax / rhoi + gx
-        az[i] = s_az / rhoi + gz
-        vx[i] = ui + eps_xsph * s_vx
-        vz[i] = wi + eps_xsph * s_vz
-        pimax[i] = pim
-        npairs += cnt
+                bps[k] = abs(pij) if inside else 0.0
+            if want_pimax:
+                pim = 0.0
+                for k in range(n):
+                    pim = max(pim, bps[k])
+                pimax[i] = pim
+            rhoi = rho[i]
+            drho[i] = -rhoi * s_cont
+            ax[i] = s_ax / rhoi + gx
+            az[i] = s_az / rhoi + gz
+            vx[i] = ui + eps_xsph * s_vx
+            vz[i] = wi + eps_xsph * s_vz
+            npairs += cnt
     return npairs
