@@ -26,6 +26,7 @@ from .kernels.mls import MLS_EMPTY, N_MATRIX, mls_interpolate, mls_moments, mls_
 from .kernels.neighbours import (SKIN, bin_particles, cell_size, cells_near_fluid, grid_for,
                                  pair_list, query_cells)
 from .kernels.rates import fluid_rates
+from .kernels.sources import P, RHO, ROWS, U, V, VX, VZ, W, X, Z, sorted_sources
 from .kernels.walls import fill_ghosts
 from .parallel.decomposition import balanced_cuts, imbalance, slab_bounds, uniform_cuts
 from .parallel.halo import SlabNeighbours
@@ -572,50 +573,37 @@ class Simulation:
         """
         nown = len(x)
         T = self.timer
-        halo = self.slabs.exchange(self._packed((x, z, u, w, rho)))
+        pack = self._packed((x, z, u, w, rho))
+        halo = self.slabs.exchange(pack)
         T.lap("halo")
-        nh = halo.shape[1]
-        nf = nown + nh
+        nf = nown + halo.shape[1]
         gh = self.ghosts
         ng = len(gh["x"])
-        allx = np.concatenate([x, halo[0], gh["x"]])
-        allz = np.concatenate([z, halo[1], gh["z"]])
-        b = None
-        if base is not None:
-            b = base["binning"]
-            sx, sz = allx[b["order"]], allz[b["order"]]
-            if len(sx) and (np.max((sx - b["bin_x"]) ** 2 + (sz - b["bin_z"]) ** 2)
-                            > (0.5 * SKIN * self.h) ** 2):
-                b = None
-                self.list_rebuilds += 1
-        if b is None:
-            b = self._bin(allx, allz, nown, nf)
-            sx, sz = b["bin_x"], b["bin_z"]
-        order = b["order"]
-        rho_f = np.concatenate([rho, halo[4]])
-        p_f = self.c0 ** 2 * (rho_f - self.rho0)
-        # where the visibility rule looks from: fluid from itself, a ghost from its anchor
-        viewx = np.concatenate([x, halo[0], gh["anchor_x"]])
-        viewz = np.concatenate([z, halo[1], gh["anchor_z"]])
+
+        def binned():
+            return self._bin(np.concatenate([x, halo[0], gh["x"]]),
+                             np.concatenate([z, halo[1], gh["z"]]), nown, nf)
+
+        b = base["binning"] if base is not None else binned()
+        rows = np.empty((len(ROWS), nf + ng))
+        args = (pack, halo, gh["x"], gh["z"], gh["anchor_x"], gh["anchor_z"], self.ghost_m,
+                self.rho0, self.c0)
+        moved = sorted_sources(b["order"], *args, b["bin_x"], b["bin_z"], rows)
+        if moved > (0.5 * SKIN * self.h) ** 2:
+            self.list_rebuilds += 1
+            b = binned()
+            sorted_sources(b["order"], *args, b["bin_x"], b["bin_z"], rows)
         s = {
-            "x": sx, "z": sz, "kind": b["kind"], "kind_own": b["kind_own"],
-            "vx": viewx[order], "vz": viewz[order], "group": b["group"],
-            "order": order, "cell_start": b["cell_start"], "cell_of": b["cell_of"],
+            "x": rows[X], "z": rows[Z], "u": rows[U], "w": rows[W], "p": rows[P],
+            "rho": rows[RHO], "V": rows[V], "vx": rows[VX], "vz": rows[VZ],
+            # the MLS fields (p, u, w): the first three rows
+            "vals": rows[:3],
+            "kind": b["kind"], "kind_own": b["kind_own"], "group": b["group"],
+            "order": b["order"], "cell_start": b["cell_start"], "cell_of": b["cell_of"],
             "inv": b["inv"], "binning": b,
             "grid": self.grid, "walls": self.walls, "beta_halo": halo[6].copy(),
+            "fluid_p": self.c0 ** 2 * (rho - self.rho0),
         }
-        # fluid values in sorted order; ghost slots are filled after the MLS step
-        vals = np.zeros((3, nf + ng))
-        vals[0, :nf] = p_f
-        vals[1, :nown] = u
-        vals[1, nown:nf] = halo[2]
-        vals[2, :nown] = w
-        vals[2, nown:nf] = halo[3]
-        vals = vals[:, order]
-        rho_all = np.concatenate([rho_f, np.full(ng, self.rho0)])
-        m_all = np.concatenate([self.m, halo[5], self.ghost_m])
-        srho = rho_all[order]
-        sm = m_all[order]
         T.lap("bin")
         if ng:
             xmin, zmin, ncx, ncz = self.grid
@@ -626,10 +614,11 @@ class Simulation:
             wet_vals = np.empty((3, len(wet)))
             wet_status = np.empty(len(wet), dtype=np.int64)
             nx_, nz_ = gh["node_x"][wet], gh["node_z"][wet]
-            # ghost slots still hold rho0 here; MLS reads only the fluid entries
-            mls_interpolate(nx_, nz_, nx_, nz_, sx, sz, sm / srho, s["kind"], s["vx"], s["vz"],
-                            s["group"], vals, xmin, zmin, self.cell, ncx, b["cell_start"],
-                            self.walls, self.h, wet_vals, wet_status, lists=b["node_lists"])
+            # ghost slots still hold rho0 and zeros here; MLS reads only the fluid entries
+            mls_interpolate(nx_, nz_, nx_, nz_, s["x"], s["z"], s["V"], s["kind"], s["vx"],
+                            s["vz"], s["group"], s["vals"], xmin, zmin, self.cell, ncx,
+                            b["cell_start"], self.walls, self.h, wet_vals, wet_status,
+                            lists=b["node_lists"])
             node_vals[:, wet] = wet_vals
             status[wet] = wet_status
             T.lap("ghost_mls")
@@ -641,17 +630,11 @@ class Simulation:
                         self.ghost_ww, self.ghost_awx, self.ghost_awz, self.gx, self.gz,
                         self.rho0, self.c0, self.no_slip, gp, grho, gu, gw)
             gpos = b["inv"][nf:]
-            vals[0, gpos] = gp
-            vals[1, gpos] = gu
-            vals[2, gpos] = gw
-            srho[gpos] = grho
-        s["p"] = vals[0]
-        s["u"] = vals[1]
-        s["w"] = vals[2]
-        s["rho"] = srho
-        s["V"] = sm / srho
-        s["vals"] = vals
-        s["fluid_p"] = p_f[:nown]
+            rows[P, gpos] = gp
+            rows[U, gpos] = gu
+            rows[W, gpos] = gw
+            rows[RHO, gpos] = grho
+            rows[V, gpos] = self.ghost_m / grho
         T.lap("ghost_fill")
         return s
 
@@ -690,12 +673,15 @@ class Simulation:
         sbeta = np.concatenate([self.beta, s["beta_halo"], self.ghost_beta])[s["order"]]
         sgx = np.zeros(nall)
         sgz = np.zeros(nall)
-        if self.mode == kdiff.MORRIS and np.any(sbeta > 0):
+        qk = np.flatnonzero(sbeta > 0) if self.mode == kdiff.MORRIS else np.zeros(0, np.int64)
+        if len(qk):
             ill = np.zeros(nall, dtype=np.int64)
             scell = s["cell_of"][s["order"]]
-            kdiff.renormalised_gradient(s["x"], s["z"], s["rho"], s["V"], sbeta, s["vx"],
-                                        s["vz"], s["group"], scell, s["grid"][2],
-                                        s["cell_start"], s["walls"], self.h, sgx, sgz, ill)
+            nbr_start, nbr = pair_list(s["x"][qk], s["z"][qk], scell[qk], s["x"], s["z"],
+                                       SUPPORT * self.h, s["grid"][2], s["cell_start"])
+            kdiff.renormalised_gradient(qk, nbr_start, nbr, s["x"], s["z"], s["rho"], s["V"],
+                                        s["vx"], s["vz"], s["group"], scell, s["walls"], self.h,
+                                        sgx, sgz, ill)
         fpos = s["inv"][:nf]
         if self.mode == kdiff.MORRIS:
             coef = self.delta * self.h * self.c0

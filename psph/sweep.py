@@ -237,9 +237,13 @@ def cell_metrics(run_dir, metrics, reference=None, gauges=(), window=None):
     out = {}
     run_dir = Path(run_dir)
     ok = (run_dir / "gauges.csv").exists() and (run_dir / "summary.json").exists()
-    if ok and window is None:
-        window = default_window(json.loads((run_dir / "summary.json").read_text())
-                                ["resolved_scene"])
+    if ok:
+        # a run that stopped on an unexpected error has a summary without the scene: the
+        # cell is a failed result, with no metric
+        scene = json.loads((run_dir / "summary.json").read_text()).get("resolved_scene")
+        ok = scene is not None
+        if ok and window is None:
+            window = default_window(scene)
     for m in metrics:
         if m == "erms":
             if not ok:

@@ -406,11 +406,15 @@ C0 = 10.0
 
 def _gradient(b, srho, sV, sbeta):
     ns = len(b.sx)
-    gx = np.empty(ns)
-    gz = np.empty(ns)
-    ill = np.empty(ns, dtype=np.int64)
-    kdiff.renormalised_gradient(b.sx, b.sz, srho, sV, sbeta, b.sx, b.sz, b.group,
-                                b.cell_of[b.order], b.ncx, b.cell_start, b.walls, b.h, gx, gz, ill)
+    gx = np.zeros(ns)
+    gz = np.zeros(ns)
+    ill = np.zeros(ns, dtype=np.int64)
+    qk = np.flatnonzero(sbeta > 0)
+    scell = b.cell_of[b.order]
+    nbr_start, nbr = pair_list(b.sx[qk], b.sz[qk], scell[qk], b.sx, b.sz, SUPPORT * b.h, b.ncx,
+                               b.cell_start)
+    kdiff.renormalised_gradient(qk, nbr_start, nbr, b.sx, b.sz, srho, sV, b.sx, b.sz, b.group,
+                                scell, b.walls, b.h, gx, gz, ill)
     return gx, gz, ill
 
 

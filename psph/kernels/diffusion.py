@@ -24,7 +24,7 @@ import numpy as np
 from numba import njit, prange
 
 from .kernel import SUPPORT, gaussian, kernel_constant
-from .neighbours import BLOCK, longest_list, row_range
+from .neighbours import BLOCK, longest_list
 from .visibility import hidden
 
 NONE = 0
@@ -50,74 +50,83 @@ def delta_an_range(alpha):
 
 
 @njit(parallel=True, cache=True, fastmath=True)
-def renormalised_gradient(sx, sz, srho, sV, sbeta, svx, svz, sgrp, scell, ncx, cell_start,
-                          walls, h, gx_out, gz_out, ill):
-    """Renormalised density gradient <grad rho>^L at every sorted source with beta > 0 (eq. 16).
+def renormalised_gradient(qk, nbr_start, nbr, sx, sz, srho, sV, svx, svz, sgrp, scell, walls, h,
+                          gx_out, gz_out, ill):
+    """Renormalised density gradient <grad rho>^L at the sorted sources ``qk`` (eq. 16).
 
     G_i = L_i sum_j (rho_j - rho_i) grad_i W_ij V_j,   L_i = [sum_j r_ji (x) grad_i W_ij V_j]^-1.
 
-    Where det(B_i) < :data:`L_DET_MIN` (too few neighbours to define a gradient, e.g. a
-    detached droplet) G_i is set to zero and ``ill[k] = 1``: the pair then falls back to the
-    plain Laplacian (the MO form), which is diffusive and needs no gradient.  Sources with
-    beta = 0 get G = 0 without any work, so MO scenes never pay for it.  Pairs hidden by a
-    thin solid (``svx, svz, sgrp, walls``: :mod:`psph.kernels.visibility`) are skipped.
+    ``qk`` are the sources with beta > 0 (the others need no gradient, so MO scenes never pay
+    for it) and ``nbr_start, nbr`` their candidate sources
+    (:func:`psph.kernels.neighbours.pair_list`); ``gx_out, gz_out, ill`` are indexed by
+    source and written at ``qk`` only.  Where det(B_i) < :data:`L_DET_MIN` (too few
+    neighbours to define a gradient, e.g. a detached droplet) G_i is set to zero and
+    ``ill = 1``: the pair then falls back to the plain Laplacian (the MO form), which is
+    diffusive and needs no gradient.  Pairs hidden by a thin solid (``svx, svz, sgrp,
+    walls``: :mod:`psph.kernels.visibility`) are left out.  Gathered and summed without
+    branches as the rates are (:func:`psph.kernels.rates.fluid_rates`).
     """
-    ns = sx.shape[0]
-    ncz = (cell_start.shape[0] - 1) // ncx
-    h2 = h * h
-    inv_h2 = 1.0 / h2
+    nq = qk.shape[0]
+    inv_h2 = 1.0 / (h * h)
     r2max = (SUPPORT * h) ** 2
+    far = 2.0 * SUPPORT * h
     C = kernel_constant(h)
     wall_start, cell_faces, faces, allow = walls
-    for k in prange(ns):
-        gx_out[k] = 0.0
-        gz_out[k] = 0.0
-        ill[k] = 0
-        if sbeta[k] <= 0.0:
-            continue
-        xk = sx[k]
-        zk = sz[k]
-        rk = srho[k]
-        c = scell[k]
-        cz = c // ncx
-        cx = c - cz * ncx
-        wlo = wall_start[c]
-        whi = wall_start[c + 1]
-        b11 = 0.0
-        b12 = 0.0
-        b21 = 0.0
-        b22 = 0.0
-        g1 = 0.0
-        g2 = 0.0
-        for dzc in range(-1, 2):
-            lo, hi = row_range(cx, cz + dzc, ncx, ncz, cell_start)
-            for j in range(lo, hi):
-                rx = xk - sx[j]
-                rz = zk - sz[j]
+    nmax = longest_list(nbr_start)
+    for blk in prange((nq + BLOCK - 1) // BLOCK):
+        buf = np.empty((4, nmax))
+        brx, brz, bdr, bV = buf[0], buf[1], buf[2], buf[3]
+        for q in range(blk * BLOCK, min(nq, (blk + 1) * BLOCK)):
+            k = qk[q]
+            xk = sx[k]
+            zk = sz[k]
+            rk = srho[k]
+            c = scell[k]
+            wlo = wall_start[c]
+            whi = wall_start[c + 1]
+            k0 = nbr_start[q]
+            n = nbr_start[q + 1] - k0
+            for m in range(n):
+                j = nbr[k0 + m]
+                brx[m] = xk - sx[j]
+                brz[m] = zk - sz[j]
+                bdr[m] = srho[j] - rk
+                bV[m] = sV[j]
+            if whi > wlo:
+                for m in range(n):
+                    j = nbr[k0 + m]
+                    if brx[m] * brx[m] + brz[m] * brz[m] < r2max and hidden(
+                            svx[k], svz[k], sgrp[k], svx[j], svz[j], sgrp[j], wlo, whi,
+                            cell_faces, faces, allow):
+                        brx[m] = far
+            b11 = 0.0
+            b12 = 0.0
+            b22 = 0.0
+            g1 = 0.0
+            g2 = 0.0
+            for m in range(n):
+                rx = brx[m]
+                rz = brz[m]
                 r2 = rx * rx + rz * rz
-                if r2 >= r2max or r2 == 0.0:
-                    continue
-                Vj = sV[j]
-                if whi > wlo:
-                    if hidden(svx[k], svz[k], sgrp[k], svx[j], svz[j], sgrp[j], wlo, whi,
-                              cell_faces, faces, allow):
-                        continue
-                FV = -2.0 * gaussian(r2, inv_h2, C) * inv_h2 * Vj
-                # r_ji (x) grad_i W: r_ji = -r_ij, grad_i W = F r_ij
+                inside = r2 < r2max and r2 > 0.0
+                Vj = bV[m] if inside else 0.0
+                FV = -2.0 * gaussian(r2 if inside else r2max, inv_h2, C) * inv_h2 * Vj
+                # r_ji (x) grad_i W: r_ji = -r_ij, grad_i W = F r_ij (B is symmetric)
                 b11 -= rx * rx * FV
                 b12 -= rx * rz * FV
-                b21 -= rz * rx * FV
                 b22 -= rz * rz * FV
-                drj = srho[j] - rk
-                g1 += drj * FV * rx
-                g2 += drj * FV * rz
-        det = b11 * b22 - b12 * b21
-        if det < L_DET_MIN:
-            ill[k] = 1
-            continue
-        # L = B^-1 applied to the raw gradient
-        gx_out[k] = (b22 * g1 - b12 * g2) / det
-        gz_out[k] = (-b21 * g1 + b11 * g2) / det
+                g1 += bdr[m] * FV * rx
+                g2 += bdr[m] * FV * rz
+            det = b11 * b22 - b12 * b12
+            if det < L_DET_MIN:
+                gx_out[k] = 0.0
+                gz_out[k] = 0.0
+                ill[k] = 1
+                continue
+            # L = B^-1 applied to the raw gradient
+            gx_out[k] = (b22 * g1 - b12 * g2) / det
+            gz_out[k] = (-b12 * g1 + b11 * g2) / det
+            ill[k] = 0
 
 
 @njit(parallel=True, cache=True, fastmath=True)

@@ -156,9 +156,9 @@ def pair_list(qx, qz, qcell, sx, sz, radius, ncx, cell_start):
             for j in range(lo, hi):
                 ddx = x0 - sx[j]
                 ddz = z0 - sz[j]
-                if ddx * ddx + ddz * ddz < r2max:
-                    wide[k] = j
-                    k += 1
+                # write always, keep when within reach: no branch to mispredict
+                wide[k] = j
+                k += 1 if ddx * ddx + ddz * ddz < r2max else 0
         counts[q + 1] = k - room[q]
     for q in range(nq):
         counts[q + 1] += counts[q]
