@@ -673,15 +673,24 @@ class Simulation:
         sbeta = np.concatenate([self.beta, s["beta_halo"], self.ghost_beta])[s["order"]]
         sgx = np.zeros(nall)
         sgz = np.zeros(nall)
-        qk = np.flatnonzero(sbeta > 0) if self.mode == kdiff.MORRIS else np.zeros(0, np.int64)
-        if len(qk):
+        if self.mode == kdiff.MORRIS and np.any(sbeta > 0):
+            # G is read at the owned particles and at the sources in their lists: the owned
+            # ones reuse the step's lists (G times beta = 0 is zero where beta is), the rest
+            # (halo fluid and wet ghosts with beta > 0) get lists of their own
+            b = s["binning"]
             ill = np.zeros(nall, dtype=np.int64)
             scell = s["cell_of"][s["order"]]
+            own = s["inv"][:nf]
+            args = (s["x"], s["z"], s["rho"], s["V"], s["vx"], s["vz"], s["group"], scell,
+                    s["walls"], self.h, sgx, sgz, ill)
+            kdiff.renormalised_gradient(own, b["nbr_start"], b["nbr"], *args)
+            read = np.zeros(nall, dtype=bool)
+            read[b["nbr"]] = True
+            read[own] = False
+            qk = np.flatnonzero(read & (sbeta > 0))
             nbr_start, nbr = pair_list(s["x"][qk], s["z"][qk], scell[qk], s["x"], s["z"],
                                        SUPPORT * self.h, s["grid"][2], s["cell_start"])
-            kdiff.renormalised_gradient(qk, nbr_start, nbr, s["x"], s["z"], s["rho"], s["V"],
-                                        s["vx"], s["vz"], s["group"], scell, s["walls"], self.h,
-                                        sgx, sgz, ill)
+            kdiff.renormalised_gradient(qk, nbr_start, nbr, *args)
         fpos = s["inv"][:nf]
         if self.mode == kdiff.MORRIS:
             coef = self.delta * self.h * self.c0
