@@ -2,11 +2,14 @@
 
 Figures, all per fluid particle:
 
-* particle-RHS evaluations per second: one full evaluation of the non-diffusive rates M
-  (binning, ghost MLS and fill, all pair terms) divided into the fluid particle count;
-* pair interactions per second: pairs within 3h evaluated by the rate loop (both orders);
-* particle-steps per second: full RK4 steps (four M evaluations, one frozen diffusion term,
-  the time step and the state checks) times the fluid particle count.
+* particle-RHS evaluations per second: RK stages evaluated (the non-diffusive rates M of
+  one stage: halo, sorted sources, ghost MLS and fill, all pair terms, reusing the step's
+  binning and neighbour lists as a stage does) times the fluid particle count, per second;
+* pair interactions per second: pairs within 3h evaluated by the rate kernel (both orders)
+  per second spent in that kernel (:func:`psph.kernels.rates.fluid_rates`);
+* particle-steps per second: full RK4 steps (binning and lists, four M evaluations, one
+  frozen diffusion term, the time step and the state checks) times the fluid particle count;
+* the per-kernel table: milliseconds per step in each phase of a step (:mod:`psph.timing`).
 """
 import json
 import math
@@ -60,28 +63,36 @@ def bench_case(n_fluid, diffusion, steps, repeats, comm):
     nf = len(sim.x)
     sim.step()  # compile and warm up
     state = (sim.x, sim.z, sim.u, sim.w, sim.rho)
+    base = sim._sources(*state)
 
     def rhs():
-        s = sim._sources(*state)
-        sim._rates(*state, s)
+        sim._rates(*state, sim._sources(*state, base=base))
 
     rhs()
-    pairs0 = sim.pair_count
-    rhs()
-    pairs_per_eval = sim.pair_count - pairs0
     t_rhs = _median_time(rhs, repeats)
 
     def run_steps():
         for _ in range(steps):
             sim.step()
 
-    t_steps = _median_time(run_steps, repeats)
+    sim.timer.reset()
+    pairs0 = sim.pair_count
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        run_steps()
+        times.append(time.perf_counter() - t0)
+    t_steps = statistics.median(times)
+    nsteps = steps * repeats
+    phase_ms = {k: 1e3 * v / nsteps for k, v in sim.timer.seconds.items()}
+    pairs = sim.pair_count - pairs0
     return {
         "fluid": nf, "ghosts": len(sim.ghosts["x"]), "diffusion": diffusion,
         "rhs_s": t_rhs, "particle_rhs_per_s": nf / t_rhs,
-        "interactions_per_s": pairs_per_eval / t_rhs,
-        "neighbours_per_particle": pairs_per_eval / nf,
+        "interactions_per_s": pairs / max(sim.timer.seconds["rates"], 1e-300),
+        "neighbours_per_particle": pairs / (4 * nsteps * nf),
         "step_s": t_steps / steps, "particle_steps_per_s": nf * steps / t_steps,
+        "phase_ms_per_step": phase_ms, "list_rebuilds": sim.list_rebuilds,
     }
 
 
@@ -108,6 +119,12 @@ def main(args):
                   f"{r['interactions_per_s']:10.3e} {r['neighbours_per_particle']:5.1f} "
                   f"{1e3 * r['step_s']:8.2f} {r['particle_steps_per_s']:10.3e} "
                   f"{r['step_vs_none']:7.3f}", flush=True)
+    print("\nms per step by phase (psph.timing):")
+    names = [k for k in results[0]["phase_ms_per_step"] if k != "gauges"]
+    print(f"{'fluid':>8} {'diff':>5} " + " ".join(f"{k:>10}" for k in names))
+    for r in results:
+        print(f"{r['fluid']:8d} {r['diffusion']:>5} "
+              + " ".join(f"{r['phase_ms_per_step'][k]:10.2f}" for k in names))
     if args.json:
         with open(args.json, "w") as fh:
             json.dump({"header": head, "results": results}, fh, indent=2)

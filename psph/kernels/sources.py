@@ -6,7 +6,6 @@ neighbouring ranks and the ghosts, into the rows of :data:`ROWS`, and measures h
 sources have moved since the step's binning (the neighbour lists' validity,
 :data:`psph.kernels.neighbours.SKIN`).
 """
-import numpy as np
 from numba import njit, prange
 
 #: Rows of the sorted-source array: p, u, w first, so that rows 0-2 are the MLS fields.

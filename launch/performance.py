@@ -1,0 +1,231 @@
+"""Performance: the kernel benchmark and run time against error on three cases.
+
+    python launch/performance.py --run bench                 # psph bench, 40k particles
+    python launch/performance.py --run tts                   # the time-to-solution sweeps
+    python launch/performance.py --run tts --psph TREE --label before   # another checkout
+    python launch/performance.py                             # writes docs/performance.md
+    python launch/performance.py --short OUT                 # CI's short form (about 2 min)
+
+Every figure comes from a ``psph bench`` or ``psph sweep`` run in a subprocess, with the psph
+of this repository or of ``--psph TREE`` (a checkout of an earlier commit, for the before
+column); results go to runs/performance/LABEL/ and are gathered into docs/performance.json,
+from which the page is written.  The logic (sweeps, metrics, the Pareto front) is psph's:
+psph.sweep, psph.bench.
+"""
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from psph import sweep  # noqa: E402
+from psph.io.output import write_generated_page  # noqa: E402
+
+RUNS = ROOT / "runs" / "performance"
+DOCS = ROOT / "docs"
+
+COMMON = ["output.particles=false", "output.checkpoint_wall_s=600", "output.progress_s=600"]
+
+#: The time-to-solution cases: each a psph sweep over psph's settings, with its error metric.
+CASES = {
+    # the violent case: Lobovsky's dam break at H/40 (3200 particles), scored against the
+    # experiment's band at sensors 2-4 (t* in [2, 7])
+    "dam_break": dict(scene="dam_break",
+                      vary=["numerics.cfl=1.0,1.5", "numerics.diffusion=MO,AN"],
+                      metrics=["band"], sets=[]),
+    # the closed-tank standing wave against linear theory (period and wall-force amplitude)
+    "standing_wave": dict(scene="standing_wave",
+                          vary=["numerics.dx=0.025,0.0166666667", "numerics.cfl=1.0,1.5"],
+                          metrics=["standing"], sets=["numerics.diffusion=AN"]),
+    # the small breakwater against second-order theory at the paper's two gauges
+    "vertical_breakwater_small": dict(scene="vertical_breakwater_small",
+                                      vary=["numerics.cfl=1.0,1.5"], metrics=["erms"],
+                                      sets=["numerics.diffusion=HY"],
+                                      gauges=["wall:front:z0.79", "wall:front:z0.93"]),
+}
+
+#: The before column: the earlier checkout at its default CFL only (its cost is the point).
+BEFORE = {name: dict(case, vary=[v for v in case["vary"] if not v.startswith("numerics.cfl")]
+                     or ["numerics.cfl=1.0"])
+          for name, case in CASES.items()}
+
+#: The short form CI runs: one coarse cell per case, to show the machinery end to end.
+SHORT = {
+    "dam_break": dict(scene="dam_break", vary=["numerics.cfl=1.5"], metrics=["band"],
+                      sets=["numerics.dx=0.03", "time.t_end=0.3"]),
+    "standing_wave": dict(scene="standing_wave", vary=["numerics.cfl=1.5"],
+                          metrics=["standing"], sets=["numerics.dx=0.05", "time.t_end=2.0"]),
+}
+
+
+def _env(tree):
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(tree) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH")
+                                     else "")
+    return env
+
+
+def _psph(tree, args, ranks=1):
+    """Run ``python -m psph.cli ARGS`` with the psph of ``tree`` (from a neutral directory,
+    so the working directory cannot shadow it); returns the exit code."""
+    cmd = [sys.executable, "-m", "psph.cli"] + args
+    if ranks > 1:
+        cmd = [str(Path(sys.executable).parent / "mpiexec"), "-n", str(ranks)] + cmd
+    with tempfile.TemporaryDirectory() as cwd:
+        return subprocess.run(cmd, env=_env(tree), cwd=cwd).returncode
+
+
+def run_bench(tree, out, sizes="40000", forms="MO,AN,HY"):
+    out.mkdir(parents=True, exist_ok=True)
+    _psph(tree, ["bench", "--sizes", sizes, "--diffusion", forms, "--steps", "5",
+                 "--repeats", "5", "--json", str(out / "bench.json")])
+
+
+def run_tts(tree, out, cases, ranks=1):
+    for name, case in cases.items():
+        args = ["sweep", case["scene"], "--out", str(out / name)]
+        for v in case["vary"]:
+            args += ["--vary", v]
+        for s in COMMON + case["sets"]:
+            args += ["--set", s]
+        for m in case["metrics"]:
+            args += ["--metric", m]
+        if case.get("gauges"):
+            args += ["--gauges", ",".join(case["gauges"])]
+        _psph(tree, args, ranks=ranks)
+
+
+def gather(labels):
+    """docs/performance.json's content from runs/performance/LABEL/ (what exists)."""
+    data = {}
+    for label in labels:
+        d = RUNS / label
+        entry = {}
+        if (d / "bench.json").exists():
+            entry["bench"] = json.loads((d / "bench.json").read_text())
+        for name in CASES:
+            csv = d / name / "sweep.csv"
+            if csv.exists():
+                entry[name] = sweep.read_csv(csv)
+        data[label] = entry
+    return data
+
+
+def _error(case, row):
+    """One error figure per cell: lower is better."""
+    if case == "dam_break":
+        return 1.0 - row.get("band", float("nan"))
+    if case == "standing_wave":
+        return max(abs(row.get("period_error", float("nan"))),
+                   abs(row.get("amplitude_error", float("nan"))))
+    return row.get("erms", float("nan"))
+
+
+ERROR_NAME = {
+    "dam_break": "1 - band fraction (share of the experiment's samples at sensors 2-4, "
+                 "t* in [2, 7], outside psph's curve's band test; docs/sweeps.md, band)",
+    "standing_wave": "max(|period error|, |amplitude error|) against linear theory",
+    "vertical_breakwater_small": "e_RMS of dp (Pa) at z/d = 0.79 and 0.93 against "
+                                 "second-order theory",
+}
+
+
+def _varied(row):
+    keys = [k for k in row if k.startswith("numerics.")]
+    return ", ".join(f"{k.split('.', 1)[1]} {row[k]}" for k in keys)
+
+
+def page(data):
+    lines = ["# Performance", "",
+             "Generated by `launch/performance.py` from `psph bench` and `psph sweep` runs on "
+             "the 2-core VM (docs/performance.json holds the figures). Labels: the runs of "
+             "each label were made in one session, one after another; compare within a "
+             "table, not with figures from other sessions.", ""]
+    for label, entry in data.items():
+        bench = entry.get("bench")
+        if not bench:
+            continue
+        lines += [f"## psph bench ({label})", "", bench["header"], "",
+                  "| fluid | diffusion | RHS/s | interactions/s (rate kernel) | neighbours "
+                  "| step ms | particle-steps/s |", "|---|---|---|---|---|---|---|"]
+        for r in bench["results"]:
+            lines.append(f"| {r['fluid']} | {r['diffusion']} | {r['particle_rhs_per_s']:.3e} "
+                         f"| {r['interactions_per_s']:.3e} | "
+                         f"{r['neighbours_per_particle']:.1f} | {1e3 * r['step_s']:.1f} | "
+                         f"{r['particle_steps_per_s']:.3e} |")
+        phases = [r.get("phase_ms_per_step") for r in bench["results"]]
+        if all(phases):
+            names = [k for k in phases[0] if k != "gauges"]
+            lines += ["", "Milliseconds per step by phase (psph.timing):", "",
+                      "| fluid | diffusion | " + " | ".join(names) + " |",
+                      "|---|---|" + "---|" * len(names)]
+            for r, ph in zip(bench["results"], phases):
+                lines.append(f"| {r['fluid']} | {r['diffusion']} | "
+                             + " | ".join(f"{ph[k]:.2f}" for k in names) + " |")
+        lines.append("")
+    for case in CASES:
+        rows = [(label, r) for label, entry in data.items() for r in entry.get(case, [])]
+        if not rows:
+            continue
+        lines += [f"## Time to solution: {case}", "", f"Error: {ERROR_NAME[case]}.", "",
+                  "| label | settings | status | wall s | steps | error | on the front |",
+                  "|---|---|---|---|---|---|---|"]
+        cost = [float(r["wall_s"]) for _, r in rows]
+        err = [_error(case, r) for _, r in rows]
+        ok = [str(r["status"]) == "completed" for _, r in rows]
+        idx = [i for i in range(len(rows)) if ok[i]]
+        front = set(idx[k] for k in sweep.pareto_front([cost[i] for i in idx],
+                                                       [err[i] for i in idx]))
+        for i, (label, r) in enumerate(rows):
+            lines.append(f"| {label} | {_varied(r)} | {r['status']} | {cost[i]:.1f} | "
+                         f"{int(float(r['steps']))} | {err[i]:.4g} | "
+                         f"{'yes' if i in front else ''} |")
+        lines.append("")
+    return "\n".join(lines) + "\n"
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--run", choices=["bench", "tts"])
+    ap.add_argument("--psph", default=str(ROOT), help="the psph checkout to time")
+    ap.add_argument("--label", default="after")
+    ap.add_argument("--ranks", type=int, default=1, help="ranks of the sweep (threads: the "
+                    "cores divided among them)")
+    ap.add_argument("--cases", default=",".join(CASES), help="comma-separated cases of --run tts")
+    ap.add_argument("--short", metavar="OUT", help="CI's short form into OUT")
+    args = ap.parse_args()
+    if args.short:
+        out = Path(args.short)
+        run_bench(ROOT, out, sizes="2500", forms="MO")
+        run_tts(ROOT, out, SHORT)
+        bench = json.loads((out / "bench.json").read_text())
+        rows = {name: sweep.read_csv(out / name / "sweep.csv") for name in SHORT}
+        text = page({"short": {"bench": bench, **rows}})
+        (out / "performance.md").write_text(text)
+        print(text)
+        return 0
+    if args.run == "bench":
+        run_bench(Path(args.psph), RUNS / args.label)
+        return 0
+    if args.run == "tts":
+        cases = BEFORE if args.label == "before" else CASES
+        cases = {k: v for k, v in cases.items() if k in args.cases.split(",")}
+        run_tts(Path(args.psph), RUNS / args.label, cases, ranks=args.ranks)
+        return 0
+    labels = sorted(p.name for p in RUNS.iterdir()) if RUNS.exists() else []
+    if labels:
+        data = gather(labels)
+        (DOCS / "performance.json").write_text(json.dumps(data, indent=1) + "\n")
+    else:
+        data = json.loads((DOCS / "performance.json").read_text())
+    write_generated_page(DOCS / "performance.md", page(data))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
