@@ -36,15 +36,16 @@ CASES = {
     # the violent case: Lobovsky's dam break at H/40 (3200 particles), scored against the
     # experiment's band at sensors 2-4 (t* in [2, 7])
     "dam_break": dict(scene="dam_break",
-                      vary=["numerics.cfl=1.0,1.5", "numerics.diffusion=MO,AN"],
+                      vary=["numerics.cfl=1.0,1.5,1.8", "numerics.diffusion=MO,AN"],
                       metrics=["band"], sets=[]),
     # the closed-tank standing wave against linear theory (period and wall-force amplitude)
     "standing_wave": dict(scene="standing_wave",
-                          vary=["numerics.dx=0.025,0.0166666667", "numerics.cfl=1.0,1.5"],
+                          vary=["numerics.dx=0.025,0.0166666667",
+                                "numerics.cfl=1.0,1.5,1.8"],
                           metrics=["standing"], sets=["numerics.diffusion=AN"]),
     # the small breakwater against second-order theory at the paper's two gauges
     "vertical_breakwater_small": dict(scene="vertical_breakwater_small",
-                                      vary=["numerics.cfl=1.0,1.5"], metrics=["erms"],
+                                      vary=["numerics.cfl=1.0,1.5,1.8"], metrics=["erms"],
                                       sets=["numerics.diffusion=HY"],
                                       gauges=["wall:front:z0.79", "wall:front:z0.93"]),
 }

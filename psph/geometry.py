@@ -28,6 +28,9 @@ import math
 
 import numpy as np
 
+from .kernels.walls import segment_distance
+
+
 def rectangle(x0, x1, z0, z1):
     """Counter-clockwise vertices of an axis-aligned rectangle."""
     return np.array([[x0, z0], [x1, z0], [x1, z1], [x0, z1]], dtype=np.float64)
@@ -196,8 +199,9 @@ def distance_to_segments(px, pz, segments):
     """Distance from each point to the nearest of ``segments`` (inf if there are none)."""
     if len(segments) == 0:
         return np.full(len(px), np.inf)
-    _, dist, _ = nearest_on_segments(np.asarray(px), np.asarray(pz), segments)
-    return dist
+    return segment_distance(np.ascontiguousarray(px, dtype=np.float64),
+                            np.ascontiguousarray(pz, dtype=np.float64),
+                            np.ascontiguousarray(segments, dtype=np.float64))
 
 
 

@@ -40,6 +40,7 @@ def _summary(sim, scene, path, status, wall_s, threads):
         "comm_s_max_rank": comm_s, "rebalances": sim.rebalances,
         # wall time by phase of a step, mean over ranks (psph.timing, docs/performance.md)
         "phase_s": {k: float(v) for k, v in zip(names, phase)},
+        "list_rebuilds": sim.reducer.sum(sim.list_rebuilds),
         "particles_inside_solids": sim.particles_inside_solids(),
         "wall_returns": sim.reducer.sum(sim.wall_returns),
         "escaped": sim.reducer.sum(sim.escaped),

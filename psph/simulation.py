@@ -676,7 +676,7 @@ class Simulation:
         if self.mode == kdiff.MORRIS and np.any(sbeta > 0):
             # G is read at the owned particles and at the sources in their lists: the owned
             # ones reuse the step's lists (G times beta = 0 is zero where beta is), the rest
-            # (halo fluid and wet ghosts with beta > 0) get lists of their own
+            # (the halo fluid and the wet ghosts, those with beta > 0) get lists of their own
             b = s["binning"]
             ill = np.zeros(nall, dtype=np.int64)
             scell = s["cell_of"][s["order"]]
@@ -684,10 +684,9 @@ class Simulation:
             args = (s["x"], s["z"], s["rho"], s["V"], s["vx"], s["vz"], s["group"], scell,
                     s["walls"], self.h, sgx, sgz, ill)
             kdiff.renormalised_gradient(own, b["nbr_start"], b["nbr"], *args)
-            read = np.zeros(nall, dtype=bool)
-            read[b["nbr"]] = True
-            read[own] = False
-            qk = np.flatnonzero(read & (sbeta > 0))
+            nfh = nf + len(s["beta_halo"])  # owned + halo: the ghosts are numbered after
+            rest = s["inv"][np.concatenate([np.arange(nf, nfh), nfh + b["wet_ghosts"]])]
+            qk = np.sort(rest[sbeta[rest] > 0])
             nbr_start, nbr = pair_list(s["x"][qk], s["z"][qk], scell[qk], s["x"], s["z"],
                                        SUPPORT * self.h, s["grid"][2], s["cell_start"])
             kdiff.renormalised_gradient(qk, nbr_start, nbr, *args)

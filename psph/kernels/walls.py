@@ -14,6 +14,7 @@ grad p = rho (g - Du/Dt), with Du/Dt . n = a_w . n at the wall.  rho0 instead of
 ghost a linear function of the node state; the difference is O(Mach^2).
 A node with no fluid (MLS_EMPTY) gives a ghost at zero pressure moving with the wall.
 """
+import numpy as np
 from numba import njit, prange
 
 from .mls import MLS_EMPTY
@@ -46,3 +47,25 @@ def fill_ghosts(node_vals, node_status, ds, dn, nx, nz, uw, ww, awx, awz, gx, gz
         rho_out[g] = rho0 + p * inv_c2
         u_out[g] = u
         w_out[g] = w
+
+
+@njit(parallel=True, cache=True)
+def segment_distance(px, pz, segments):
+    """Distance from each point to the nearest of ``segments`` (float64[m, 2, 2]; inf if
+    m = 0): the foot of the perpendicular clipped to each segment, the least over them."""
+    n = px.shape[0]
+    out = np.empty(n)
+    for i in prange(n):
+        best = np.inf
+        for s in range(segments.shape[0]):
+            ax = segments[s, 0, 0]
+            az = segments[s, 0, 1]
+            bx = segments[s, 1, 0] - ax
+            bz = segments[s, 1, 1] - az
+            t = ((px[i] - ax) * bx + (pz[i] - az) * bz) / max(bx * bx + bz * bz, 1e-300)
+            t = min(max(t, 0.0), 1.0)
+            dx = px[i] - (ax + t * bx)
+            dz = pz[i] - (az + t * bz)
+            best = min(best, dx * dx + dz * dz)
+        out[i] = np.sqrt(best)
+    return out
