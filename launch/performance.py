@@ -128,8 +128,10 @@ def _error(case, row):
 
 
 ERROR_NAME = {
-    "dam_break": "1 - band fraction (share of the experiment's samples at sensors 2-4, "
-                 "t* in [2, 7], outside psph's curve's band test; docs/sweeps.md, band)",
+    "dam_break": "1 - band, band being the mean over sensors 2-4 of the share of the "
+                 "experiment's samples in t* in [2, 7] at which psph's pressure lies inside the "
+                 "experiment's 2.5-97.5 % band (docs/sweeps.md, band); band_rms is the RMS of "
+                 "p/(rho g H) against the experiment's median",
     "standing_wave": "max(|period error|, |amplitude error|) against linear theory",
     "vertical_breakwater_small": "e_RMS of dp (Pa) at z/d = 0.79 and 0.93 against "
                                  "second-order theory",
@@ -139,6 +141,36 @@ ERROR_NAME = {
 def _varied(row):
     keys = [k for k in row if k.startswith("numerics.")]
     return ", ".join(f"{k.split('.', 1)[1]} {row[k]}" for k in keys)
+
+
+#: Labels in the order of the tables.
+LABEL_ORDER = ("before", "after", "after_2ranks")
+
+#: An after cell matches a before cell when its error is at most this much larger (one run
+#: of each: the dam break's band moves by a few per cent between runs that differ by
+#: round-off, e.g. 1 and 2 ranks).
+SAME_ERROR = 1.05
+
+
+def _status(r):
+    st = str(r["status"])
+    return st if st == "completed" else st.split(":")[0] + f" at t = {float(r['t_end']):.3g} s"
+
+
+def speedups(case, data):
+    """For each before cell: the fastest one-rank after cell with the same settings but the
+    CFL and an error at most SAME_ERROR times the before cell's; (before, after) rows."""
+    out = []
+    after = [r for r in data.get("after", {}).get(case, [])
+             if str(r["status"]) == "completed"]
+    for rb in data.get("before", {}).get(case, []):
+        keys = [k for k in rb if k.startswith("numerics.") and k != "numerics.cfl"]
+        eb = _error(case, rb)
+        same = [r for r in after if all(str(r[k]) == str(rb[k]) for k in keys)
+                and _error(case, r) <= SAME_ERROR * eb]
+        if same:
+            out.append((rb, min(same, key=lambda r: float(r["wall_s"]))))
+    return out
 
 
 def page(data):
@@ -169,13 +201,16 @@ def page(data):
                 lines.append(f"| {r['fluid']} | {r['diffusion']} | "
                              + " | ".join(f"{ph[k]:.2f}" for k in names) + " |")
         lines.append("")
+    labels = [lb for lb in LABEL_ORDER if lb in data] + [lb for lb in data
+                                                         if lb not in LABEL_ORDER]
     for case in CASES:
-        rows = [(label, r) for label, entry in data.items() for r in entry.get(case, [])]
+        rows = [(label, r) for label in labels for r in data[label].get(case, [])]
         if not rows:
             continue
+        extra = " band_rms |" if case == "dam_break" else ""
         lines += [f"## Time to solution: {case}", "", f"Error: {ERROR_NAME[case]}.", "",
-                  "| label | settings | status | wall s | steps | error | on the front |",
-                  "|---|---|---|---|---|---|---|"]
+                  "| label | settings | status | wall s | steps | error | on the front |"
+                  + extra, "|---|---|---|---|---|---|---|" + ("---|" if extra else "")]
         cost = [float(r["wall_s"]) for _, r in rows]
         err = [_error(case, r) for _, r in rows]
         ok = [str(r["status"]) == "completed" for _, r in rows]
@@ -183,9 +218,20 @@ def page(data):
         front = set(idx[k] for k in sweep.pareto_front([cost[i] for i in idx],
                                                        [err[i] for i in idx]))
         for i, (label, r) in enumerate(rows):
-            lines.append(f"| {label} | {_varied(r)} | {r['status']} | {cost[i]:.1f} | "
+            lines.append(f"| {label} | {_varied(r)} | {_status(r)} | {cost[i]:.1f} | "
                          f"{int(float(r['steps']))} | {err[i]:.4g} | "
-                         f"{'yes' if i in front else ''} |")
+                         f"{'yes' if i in front else ''} |"
+                         + (f" {float(r['band_rms']):.3f} |" if extra else ""))
+        pairs = speedups(case, data)
+        if pairs:
+            lines += ["", f"Speed-up at no loss of accuracy (the fastest one-rank after cell "
+                      f"with the same other settings and an error at most {SAME_ERROR} times "
+                      f"the before cell's):", ""]
+            for rb, ra in pairs:
+                lines.append(f"- before {_varied(rb) or 'defaults'}: {float(rb['wall_s']):.1f} s"
+                             f" -> after {_varied(ra)}: {float(ra['wall_s']):.1f} s, "
+                             f"{float(rb['wall_s']) / float(ra['wall_s']):.2f}x "
+                             f"(error {_error(case, rb):.4g} -> {_error(case, ra):.4g})")
         lines.append("")
     return "\n".join(lines) + "\n"
 
