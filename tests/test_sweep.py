@@ -126,11 +126,12 @@ def test_sweep_runs_cells_records_failures_and_resumes_after_kill_9(tmp_path):
 
 def test_a_cell_that_blows_up_is_a_result(tmp_path, capsys):
     """A cell that fails (here: Mach ~3 with nothing to hold the tank) is a row with its
-    failure's cause, time and place; the sweep itself succeeds."""
+    failure's cause, time and place; the sweep itself succeeds.  dx = 0.1 m: the coarse
+    tank whose collapse reliably ends within the 3 s (tests/test_cli.py says why)."""
     from psph import cli
     out = tmp_path / "blow"
     code = cli.main(["sweep", "hydrostatic", "--vary", "physics.c0=1.0", "--out", str(out),
-                     "--set", "numerics.dx=0.05", "--set", "numerics.cfl=1.9",
+                     "--set", "numerics.dx=0.1", "--set", "numerics.cfl=1.9",
                      "--set", "time.t_end=3", "--set", "numerics.alpha=0",
                      "--set", "numerics.diffusion=none", "--set", "numerics.xsph=0",
                      "--set", "output.particles=false"])
