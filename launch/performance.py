@@ -179,8 +179,10 @@ def page(data):
              "the 2-core VM (docs/performance.json holds the figures). Labels: the runs of "
              "each label were made in one session, one after another; compare within a "
              "table, not with figures from other sessions.", ""]
-    for label, entry in data.items():
-        bench = entry.get("bench")
+    labels = [lb for lb in LABEL_ORDER if lb in data] + [lb for lb in data
+                                                         if lb not in LABEL_ORDER]
+    for label in labels:
+        bench = data[label].get("bench")
         if not bench:
             continue
         lines += [f"## psph bench ({label})", "", bench["header"], "",
@@ -201,8 +203,6 @@ def page(data):
                 lines.append(f"| {r['fluid']} | {r['diffusion']} | "
                              + " | ".join(f"{ph[k]:.2f}" for k in names) + " |")
         lines.append("")
-    labels = [lb for lb in LABEL_ORDER if lb in data] + [lb for lb in data
-                                                         if lb not in LABEL_ORDER]
     for case in CASES:
         rows = [(label, r) for label in labels for r in data[label].get(case, [])]
         if not rows:
