@@ -69,10 +69,10 @@ def bench_case(n_fluid, diffusion, steps, repeats, comm, kernel="gaussian", h_ov
     nf = len(sim.x)
     sim.step()  # compile and warm up
     state = (sim.x, sim.z, sim.u, sim.w, sim.rho)
-    base = sim._sources(*state)
+    base = sim.sources(*state)
 
     def rhs():
-        sim._rates(*state, sim._sources(*state, base=base))
+        sim.rates(*state, sim.sources(*state, base=base))
 
     rhs()
     t_rhs = _median_time(rhs, repeats)

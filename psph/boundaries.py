@@ -14,6 +14,7 @@ import numpy as np
 
 from . import geometry
 from .kernels.kernel import SUPPORT
+from .kernels.neighbours import grid_for
 from .structures import fluid_entries, solid_entries
 
 
@@ -30,6 +31,49 @@ def scene_polygons(scene):
     solids = [_polygon(s) for s in solid_entries(scene)]
     extent = np.concatenate(regions + solids)
     return regions, solids, (extent[:, 0].min(), extent[:, 0].max(), extent[:, 1].min())
+
+
+class LocalWalls:
+    """What the walls of a scene are on one rank: its ghosts, their state, its cell grid and
+    the grid's visibility tables.
+
+    Built by :meth:`Boundaries.local`.  Attributes: ``ghosts`` (the ghost dict of
+    :func:`psph.geometry.face_ghosts`), ``moving`` (mask of the piston's ghosts), ``m``
+    (ghost masses rho0 V), ``uw, ww, awx, awz`` (wall velocity and acceleration at each
+    ghost), ``beta`` (the renormalised-gradient weight, set by the simulation), ``owned``
+    (ghosts inside the rank's slab), ``grid`` (``(xmin, zmin, ncx, ncz)``), ``cell`` and
+    ``walls`` (``(wall_start, cell_faces, face_array, allow)`` for the kernels).
+    """
+
+    def __init__(self, ghosts, moving, allow, rho0, slab, grid, cell, cell_tables, face_array):
+        self.ghosts = ghosts
+        self.moving = moving
+        self.ref = {k: ghosts[k][moving].copy() for k in ("x", "node_x", "anchor_x")}
+        ng = len(ghosts["x"])
+        self.m = rho0 * ghosts["vol"]
+        self.uw = np.zeros(ng)
+        self.ww = np.zeros(ng)
+        self.awx = np.zeros(ng)
+        self.awz = np.zeros(ng)
+        self.beta = np.zeros(ng)
+        self.owned = (ghosts["x"] >= slab[0]) & (ghosts["x"] < slab[1])
+        self.grid = grid
+        self.cell = cell
+        self.walls = tuple(cell_tables) + (face_array, allow)
+
+    def __len__(self):
+        return len(self.ghosts["x"])
+
+    def move(self, X, U, A):
+        """Place the piston's ghosts and nodes at displacement X and give them its velocity U
+        and acceleration A (the ghost pressure's 2 d_s rho0 (g - a_w) . n term then carries
+        the acceleration)."""
+        mv = self.moving
+        if mv.any():
+            for key in ("x", "node_x", "anchor_x"):
+                self.ghosts[key][mv] = self.ref[key] + X
+            self.uw[mv] = U
+            self.awx[mv] = A
 
 
 class Boundaries:
@@ -106,6 +150,23 @@ class Boundaries:
                 moving.append(np.ones(len(gh["x"]), dtype=bool))
         ghosts = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
         return ghosts, np.concatenate(moving), np.ascontiguousarray(np.concatenate(allows))
+
+    def local(self, window, slab, box, margin, cell, rho0):
+        """The walls of one rank (:class:`LocalWalls`).
+
+        ``window``: the x-range whose ghosts the rank keeps; ``slab``: its own x-range;
+        ``box``: the flume's ``(x0, x1, z0, z1)``; ``margin``: how far beyond the slab the
+        grid reaches (halo width + a cell).  The grid's cells lie on one lattice anchored at
+        the box's corner, so that every rank lists the same tested faces for a cell and takes
+        the same visibility decisions (the 1/2/3-rank equivalence).
+        """
+        gh, moving, allow = self.ghosts(window)
+        xa = max(box[0], slab[0] - margin)
+        xa = box[0] + math.floor((xa - box[0]) / cell) * cell
+        xb = min(box[1], slab[1] + margin)
+        grid = grid_for(np.array([xa, xb]), np.array(box[2:]), cell)
+        return LocalWalls(gh, moving, allow, rho0, slab, grid, cell, self.cell_faces(grid, cell),
+                          self.face_array)
 
     def cell_faces(self, grid, cell):
         """CSR tables of the tested faces within reach of each cell of ``grid``.

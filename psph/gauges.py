@@ -1,13 +1,27 @@
 """Gauge points: pressure gauges (points, rows along wall segments) and wave gauges.
 
-Positions only and the arithmetic on their samples; the MLS sums at them are the
-simulation's (:meth:`psph.simulation.Simulation.sample_gauges`), which sees them from the
-anchors :meth:`psph.boundaries.Boundaries.gauge_anchors` gives (a gauge on a thin plate reads
-its own side).  Column names and units: docs/scenes.md, docs/output.md.
+Positions, the MLS sums at them (:meth:`Gauges.sample`, seen from the anchors
+:meth:`psph.boundaries.Boundaries.gauge_anchors` gives, so a gauge on a thin plate reads its
+own side) and the arithmetic on their samples.  Column names and units: docs/scenes.md,
+docs/output.md.
 """
+from typing import NamedTuple
+
 import numpy as np
 
+from .kernels.mls import N_MATRIX, mls_moments, mls_solve
+from .kernels.kernel import support_radius
+from .kernels.neighbours import pair_list, query_cells
 from .structures import gauge_entries
+
+
+class GaugeSample(NamedTuple):
+    """One sample of every gauge: ``p`` (Pa) at the pressure points, ``eta`` (m above the
+    SWL) at the wave gauges, ``velocity`` (2 x points, m/s) at the velocity points."""
+
+    p: np.ndarray
+    eta: np.ndarray
+    velocity: np.ndarray
 
 
 class Gauges:
@@ -54,6 +68,43 @@ class Gauges:
         self.swl = bed + d
         # a wave gauge is a vertical line of points every dx/2 from the bed to 2 d above it
         self.wave_z = bed + np.arange(0.0, 3.0 * d, 0.5 * dx)
+
+    def empty_sample(self):
+        """A :class:`GaugeSample` of zeros (before the first sample)."""
+        return GaugeSample(np.zeros(len(self.x)), np.zeros(len(self.wave_x)),
+                           np.zeros((2, len(self.velocity_index))))
+
+    def sample(self, s, view, reducer, kernel, h, cell):
+        """Every gauge from the sorted sources ``s`` (:meth:`psph.rhs.RightHandSide.sources`).
+
+        Each rank sums the MLS moments of the particles it owns (``kind_own``); the sums are
+        added across ranks and solved (:func:`psph.kernels.mls.mls_solve`), so a gauge whose
+        support straddles a slab face gets exactly the one-rank answer, up to summation
+        order.  The wave gauges' elevation comes from the Shepard sums of the same moments.
+        ``view``: the points' anchors.  Collective.  Returns a :class:`GaugeSample`.
+        """
+        qx, qz = self.query_points()
+        nq = len(self.x)
+        vel = self.velocity_index
+        if len(qx) == 0:
+            return self.empty_sample()
+        # pressure, and the velocity where a gauge asks for it (the moments of u and w)
+        nfield = 3 if len(vel) else 1
+        mom = np.empty((len(qx), N_MATRIX + 3 * nfield))
+        # the grid the sources were binned on: a re-cut after the step has replaced the rank's
+        xmin, zmin, ncx, ncz = s["grid"]
+        qcell = query_cells(qx, qz, xmin, zmin, cell, ncx, ncz)
+        nbr_start, nbr = pair_list(qx, qz, qcell, s["x"], s["z"], support_radius(kernel, h), ncx,
+                                   s["cell_start"])
+        mls_moments(qx, qz, view[0], view[1], qcell, nbr_start, nbr, s["x"], s["z"], s["V"],
+                    s["kind_own"], s["vx"], s["vz"], s["group"], s["vals"][:nfield], s["walls"],
+                    kernel, h, mom)
+        mom = reducer.sum(mom)
+        out = np.empty((nfield, nq))
+        status = np.empty(nq, dtype=np.int64)
+        mls_solve(np.ascontiguousarray(mom[:nq]), out, status)
+        velocity = out[1:3, vel].copy() if len(vel) else np.zeros((2, 0))
+        return GaugeSample(out[0], self.elevation(mom[nq:, 0]), velocity)
 
     def columns(self):
         """CSV column names: ``<gauge>:p`` and ``<gauge>:dp`` for every point, ``<gauge>:u``

@@ -46,3 +46,31 @@ def test_balanced_cuts_never_leave_a_slab_empty_of_bins():
 @pytest.mark.parametrize("counts, expect", [([10, 10], 1.0), ([30, 10], 1.5), ([0, 0], 1.0)])
 def test_imbalance(counts, expect):
     assert imbalance(counts) == pytest.approx(expect)
+
+
+def test_particle_state_columns_round_trip_every_id_bit():
+    """Migration moves a particle as float64 columns: the id (63 bits) and every field come
+    back bitwise, and take() keeps rows in the order given."""
+    from psph.particles import FIELDS, ParticleState, join_id, split_id
+    rng = np.random.default_rng(3)
+    ids = np.array([0, 1, (1 << 26) - 1, 1 << 26, (1 << 62) + 12345, (1 << 63) - 1],
+                   dtype=np.int64)
+    assert np.array_equal(join_id(*split_id(ids)), ids)
+    n = len(ids)
+    state = ParticleState(ids, **{name: rng.standard_normal(n) for name in FIELDS})
+    before = {k: v.copy() for k, v in state.arrays().items()}
+    cols = state.columns()
+    assert cols.shape == (len(FIELDS) + 2, n)
+    other = ParticleState(np.zeros(0, np.int64), **{name: np.zeros(0) for name in FIELDS})
+    other.set_columns(cols)
+    for k, v in before.items():
+        assert np.array_equal(other.arrays()[k], v), k
+    order = np.array([5, 0, 3])
+    other.take(order)
+    assert np.array_equal(other.id, ids[order])
+    assert np.array_equal(other.rho, before["rho"][order])
+    # a stage's packed rows replace the leading fields only
+    stage = tuple(np.full(len(order), float(i)) for i in range(5))
+    packed = other.packed(stage)
+    assert np.array_equal(packed[:5], np.array(stage))
+    assert np.array_equal(packed[5], other.m) and np.array_equal(packed[6], other.beta)

@@ -660,8 +660,8 @@ def _free_patch(xsph, seed=42, cfl=1.0):
 def test_rates_conserve_momentum_and_angular_momentum(xsph):
     """Pair forces are antisymmetric and central: sum m a = 0 and sum m r x a = 0."""
     sim = _free_patch(xsph)
-    s = sim._sources(sim.x, sim.z, sim.u, sim.w, sim.rho)
-    vx, vz, ax, az, drho = sim._rates(sim.x, sim.z, sim.u, sim.w, sim.rho, s)
+    s = sim.sources(sim.x, sim.z, sim.u, sim.w, sim.rho)
+    vx, vz, ax, az, drho = sim.rates(sim.x, sim.z, sim.u, sim.w, sim.rho, s)
     m = sim.m
     fx, fz = m * ax, m * az
     ref = np.abs(fx).sum() + np.abs(fz).sum()

@@ -31,8 +31,8 @@ def _tank(diffusion="AN"):
 
 
 def _rates(sim, state, base=None):
-    s = sim._sources(*state, base=base)
-    return np.concatenate(sim._rates(*state, s))
+    s = sim.sources(*state, base=base)
+    return np.concatenate(sim.rates(*state, s))
 
 
 def _moved(sim, shift):
@@ -45,7 +45,7 @@ def test_a_stage_reusing_the_step_lists_gets_the_fresh_rates(shift):
     """Within the skin, the lists built at the step's start give a stage's rates as a fresh
     binning does: the same pairs, summed in the order of the start's cells (round-off)."""
     sim = _tank()
-    base = sim._sources(sim.x, sim.z, sim.u, sim.w, sim.rho)
+    base = sim.sources(sim.x, sim.z, sim.u, sim.w, sim.rho)
     state = _moved(sim, shift)
     reused = _rates(sim, state, base=base)
     assert sim.list_rebuilds == 0
@@ -58,7 +58,7 @@ def test_a_stage_reusing_the_step_lists_gets_the_fresh_rates(shift):
 def test_a_source_beyond_the_skin_rebuilds_the_lists():
     """A stage whose sources moved more than SKIN h / 2 is binned afresh, and counted."""
     sim = _tank()
-    base = sim._sources(sim.x, sim.z, sim.u, sim.w, sim.rho)
+    base = sim.sources(sim.x, sim.z, sim.u, sim.w, sim.rho)
     state = _moved(sim, 0.6 * SKIN)
     reused = _rates(sim, state, base=base)
     assert sim.list_rebuilds == 1
@@ -75,8 +75,8 @@ def test_dry_ghosts_left_out_change_nothing(monkeypatch, diffusion):
     state = (sim.x, sim.z, sim.u, sim.w, sim.rho)
 
     def run():
-        s = sim._sources(*state)
-        return np.concatenate(sim._rates(*state, s)), sim._diffusion(sim.x, sim.z, sim.rho, s,
+        s = sim.sources(*state)
+        return np.concatenate(sim.rates(*state, s)), sim.diffusion_term(sim.x, sim.z, sim.rho, s,
                                                                        1e-4), s
 
     rates, D, s = run()
@@ -104,8 +104,8 @@ def test_the_variant_without_xsph_is_bitwise_xsph_zero(kernel):
     rng = np.random.default_rng(3)
     sim.u = sim.u + 0.05 * rng.standard_normal(len(sim.x))
     state = (sim.x, sim.z, sim.u, sim.w, sim.rho)
-    s = sim._sources(*state)
-    skipped = np.concatenate(sim._rates(*state, s))
+    s = sim.sources(*state)
+    skipped = np.concatenate(sim.rates(*state, s))
 
     def general(eps):
         nf = len(sim.x)
@@ -115,7 +115,7 @@ def test_the_variant_without_xsph_is_bitwise_xsph_zero(kernel):
                     b["nbr_start"], b["nbr"], s["rate_src"], s["vx"], s["vz"], s["group"],
                     s["walls"], sim.kernel, sim.h, sim.c0, sim.rho0, sim.alpha, eps, sim.gx,
                     sim.gz, drho, ax, az, vx, vz, np.empty(0))
-        return np.concatenate([vx, vz, ax, az, drho])  # the order of simulation.Rates
+        return np.concatenate([vx, vz, ax, az, drho])  # the order of psph.rhs.Rates
 
     zero = general(0.0)
     if kernel == "gaussian":

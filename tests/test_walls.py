@@ -28,7 +28,7 @@ def test_no_pair_sees_across_a_thin_plate():
     Fluid on one side never sees fluid on the other, nor the other face's ghosts; it sees its
     own face's ghosts (all four layers, two of which lie past the far face) and the floor's."""
     sim = _plate_sim()
-    s = sim._sources(sim.x, sim.z, sim.u, sim.w, sim.rho)
+    s = sim.sources(sim.x, sim.z, sim.u, sim.w, sim.rho)
     xa, xb = 0.5, 0.54
     faces = sim.boundaries.faces
     vertical = np.abs(faces["t"][:, 0]) < 1e-12
@@ -61,7 +61,7 @@ def test_no_pair_sees_across_a_thin_plate():
 
 def _visible_kernel_sums(sim, idx):
     """Shepard sum sum_j W_ij V_j over the fluid and ghosts particle i sees, for i in idx."""
-    s = sim._sources(sim.x, sim.z, sim.u, sim.w, sim.rho)
+    s = sim.sources(sim.x, sim.z, sim.u, sim.w, sim.rho)
     wall_start, cell_faces, face_arr, allow = sim.walls
     r2max = (SUPPORT * sim.h) ** 2
     C = kernel_constant(sim.h)
