@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import psph.rhs as rhs
 import psph.simulation as simulation
 from psph import sweep
 from psph.kernels.neighbours import SKIN
@@ -82,7 +83,7 @@ def test_dry_ghosts_left_out_change_nothing(monkeypatch, diffusion):
     rates, D, s = run()
     wet = len(s["binning"]["wet_ghosts"])
     assert 0 < wet < len(sim.ghosts["x"])  # the tank's upper walls are dry
-    monkeypatch.setattr(simulation, "cells_near_fluid",
+    monkeypatch.setattr(rhs, "cells_near_fluid",
                         lambda cells, ncx, ncz, reach: np.ones(ncx * ncz, dtype=np.int8))
     rates_all, D_all, s_all = run()
     assert len(s_all["binning"]["wet_ghosts"]) == len(sim.ghosts["x"])
