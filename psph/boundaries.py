@@ -116,6 +116,14 @@ class Boundaries:
         self.segments = np.stack([self.faces["a"], self.faces["b"]], axis=1)
 
     @property
+    def slanted(self):
+        """Segments ``(m, 2, 2)`` of the faces on neither axis (slopes, a V): where a lattice
+        fill meets a wall as a staircase and :meth:`psph.simulation.Simulation` packs it."""
+        t = self.faces["t"]
+        on_axis = np.minimum(np.abs(t[:, 0]), np.abs(t[:, 1])) < 1e-9
+        return self.segments[~on_axis]
+
+    @property
     def face_array(self):
         """float64[m, 4]: (x_a, z_a, x_b, z_b) of every face (fixed, then piston)."""
         return np.ascontiguousarray(np.concatenate([self.faces["a"], self.faces["b"]], axis=1))

@@ -232,7 +232,28 @@ def region_lattice(poly, dx):
     return lo[0], lo[1], (hi[0] - lo[0]) / ni, (hi[1] - lo[1]) / nk, ni, nk
 
 
-def fluid_particles(regions, solids, dx, window=None, surfaces=None):
+def polygon_area(poly):
+    """Area of a simple polygon (shoelace formula)."""
+    x, z = poly[:, 0], poly[:, 1]
+    return 0.5 * abs(float(np.sum(x * np.roll(z, -1) - np.roll(x, -1) * z)))
+
+
+def _wet_area(poly, excluded, dx):
+    """Area of ``poly`` outside the ``excluded`` polygons: exact when none overlaps it, else
+    the overlap is sampled on a lattice of dx/16."""
+    area = polygon_area(poly)
+    if not excluded:
+        return area
+    x0, z0, sx, sz, ni, nk = region_lattice(poly, dx / 16)
+    ii, kk = np.meshgrid(np.arange(ni), np.arange(nk))
+    x = x0 + (ii.ravel() + 0.5) * sx
+    z = z0 + (kk.ravel() + 0.5) * sz
+    inside = points_in_polygon(x, z, poly)
+    covered = inside & inside_any(x, z, excluded)
+    return area - covered.sum() * sx * sz
+
+
+def fluid_particles(regions, solids, dx, window=None, surfaces=None, complete=False):
     """Fluid particles filling the regions, outside every solid.
 
     Each region is filled on its own lattice (:func:`region_lattice`); a node is dropped if it
@@ -240,6 +261,14 @@ def fluid_particles(regions, solids, dx, window=None, surfaces=None):
     solid boundary than half its spacing (less a small tolerance).  With ``window = (xlo,
     xhi)`` only the nodes with xlo <= x < xhi are built (a rank's slab): ids and positions are
     those of the whole fill, restricted.
+
+    ``complete``: along a face on no lattice line (a slope) the kept nodes meet the face as a
+    staircase and hold less water than the region: each region then gets back as many of the
+    nodes dropped for their distance to a wall (the farthest from it first) as its wet area
+    (outside solids and earlier regions) holds more spacings than it has nodes.  The
+    particles they add are placed by :meth:`psph.simulation.Simulation` packing the fill
+    (docs/model.md, Initial state); the choice is made on the whole region, so every rank
+    count adds the same nodes.
 
     Returns a dict of arrays sorted by id: ``id, x, z``, ``vol`` (the node's cell area
     sx sz), ``surface`` and ``bottom`` (the top and foot of its column of the region: highest
@@ -255,6 +284,9 @@ def fluid_particles(regions, solids, dx, window=None, surfaces=None):
         x0, z0, sx, sz, ni, nk = region_lattice(poly, dx)
         i = np.arange(ni)
         xs = x0 + (i + 0.5) * sx
+        added = None
+        if complete and len(segments):
+            added = _completion(poly, regions[:r], solids, segments, x0, z0, sx, sz, ni, nk)
         i = i[_in_window(xs, window)]
         if len(i) == 0:
             continue
@@ -268,10 +300,18 @@ def fluid_particles(regions, solids, dx, window=None, surfaces=None):
             keep &= ~inside_any(x, z, solids)
         for earlier in regions[:r]:
             keep &= ~points_in_polygon(x, z, earlier)
+        if added is not None:  # given back: some lie on the region's edge or a wall
+            keep |= added[0][kk * ni + ii]
         ii, kk, x, z = ii[keep], kk[keep], x[keep], z[keep]
         if len(segments) and len(x):
             _, dist, _ = nearest_on_segments(x, z, segments)
             ok = dist >= 0.5 * min(sx, sz) * (1 - 1e-6)
+            if added is not None:
+                node = kk * ni + ii
+                extra = added[0][node]
+                ok |= extra
+                x = np.where(extra, added[1][node], x)
+                z = np.where(extra, added[2][node], z)
             ii, kk, x, z = ii[ok], kk[ok], x[ok], z[ok]
         out["id"].append((np.int64(r) << REGION_SHIFT) | (kk.astype(np.int64) << ROW_SHIFT)
                          | ii.astype(np.int64))
@@ -279,9 +319,10 @@ def fluid_particles(regions, solids, dx, window=None, surfaces=None):
         out["z"].append(z)
         out["vol"].append(np.full(len(x), sx * sz))
         top = np.full(ni, -np.inf)
-        np.maximum.at(top, ii, z)
+        zl = z0 + (kk + 0.5) * sz  # the lattice rows: a node given back may stand off them
+        np.maximum.at(top, ii, zl)
         foot = np.full(ni, np.inf)
-        np.minimum.at(foot, ii, z)
+        np.minimum.at(foot, ii, zl)
         level = surfaces[r] if surfaces is not None else None
         out["surface"].append(top[ii] + 0.5 * sz if level is None else np.full(len(x), level))
         out["bottom"].append(foot[ii] - 0.5 * sz)
@@ -293,6 +334,51 @@ def fluid_particles(regions, solids, dx, window=None, surfaces=None):
 
 
 # ---------------------------------------------------------------------------- wall faces
+
+def _completion(poly, earlier, solids, segments, x0, z0, sx, sz, ni, nk):
+    """The nodes of a region's lattice that :func:`fluid_particles` gives back with
+    ``complete``: a mask over the whole lattice (index k ni + i) and, per lattice node,
+    where an added one starts: moved along the wall's normal to half a spacing from it.
+
+    Candidates are the nodes inside the region (or on its edge) and outside the solids (or
+    on their boundary) that lie nearer to a wall than half a spacing.
+    """
+    tiny = 1e-6 * min(sx, sz)
+    ii, kk = np.meshgrid(np.arange(ni), np.arange(nk))
+    ii = ii.ravel()
+    kk = kk.ravel()
+    x = x0 + (ii + 0.5) * sx
+    z = z0 + (kk + 0.5) * sz
+    edges = np.stack([poly, np.roll(poly, -1, axis=0)], axis=1)
+    on_edge = distance_to_segments(x, z, edges) < tiny
+    foot, dist, seg = nearest_on_segments(x, z, segments)
+    ok = (points_in_polygon(x, z, poly) | on_edge) & (~inside_any(x, z, solids) | (dist < tiny))
+    for other in earlier:
+        ok &= ~points_in_polygon(x, z, other)
+    half = 0.5 * min(sx, sz)
+    near = ok & (dist < half * (1 - 1e-6))
+    missing = int(round(_wet_area(poly, list(solids) + list(earlier), min(sx, sz)) / (sx * sz)))
+    missing -= int((ok & ~near).sum())
+    added = np.zeros(ni * nk, dtype=bool)
+    px, pz = x.copy(), z.copy()
+    if missing <= 0:
+        return added, px, pz
+    cand = np.flatnonzero(near)
+    # the farthest from the wall first; ties by lattice index (any rank, same nodes)
+    cand = cand[np.lexsort((cand, -dist[cand]))[:missing]]
+    t = segments[seg[cand], 1] - segments[seg[cand], 0]
+    t /= np.linalg.norm(t, axis=1)[:, None]
+    nrm = np.stack([-t[:, 1], t[:, 0]], axis=1)
+    probe = foot[cand] + tiny * nrm
+    flip = inside_any(probe[:, 0], probe[:, 1], solids) | ~points_in_polygon(probe[:, 0],
+                                                                            probe[:, 1], poly)
+    nrm[flip] *= -1.0
+    start = foot[cand] + half * nrm
+    added[cand] = True
+    px[cand] = start[:, 0]
+    pz[cand] = start[:, 1]
+    return added, px, pz
+
 
 def counter_clockwise(poly):
     """The polygon's vertices in counter-clockwise order (the solid left of every edge)."""
