@@ -162,3 +162,32 @@ def test_a_tank_wall_with_the_outside_behind_it_is_not_thin():
     at_plate = vertical & (np.isclose(faces["a"][:, 0], 0.5) | np.isclose(faces["a"][:, 0], 0.5 + t))
     assert at_plate.sum() == 2 and faces["thin"][at_plate].all()
     assert not faces["thin"][vertical & ~at_plate].any()
+
+
+@pytest.mark.parametrize("run", [2.0, 1.0])
+def test_a_completed_fill_holds_the_region_s_water_on_every_rank_count(run):
+    """Against a slope the lattice fill keeps fewer nodes than the region holds spacings (the
+    staircase); ``complete`` gives back exactly the missing ones, starting half a spacing
+    from the face, outside every solid, and the same nodes whatever the rank's window."""
+    from psph import cases
+    from psph.boundaries import scene_polygons
+    from psph.scene import resolve
+    regions, solids, _ = scene_polygons(resolve(cases.slope_tank(run)))
+    dx = 0.025
+    plain = geometry.fluid_particles(regions, solids, dx)
+    full = geometry.fluid_particles(regions, solids, dx, complete=True)
+    area = sum(geometry.polygon_area(r) for r in regions)
+    assert len(plain["x"]) < round(area / dx ** 2) == len(full["x"])
+    assert set(plain["id"]) < set(full["id"])
+    seg = geometry.union_boundary(solids)
+    _, dist, _ = geometry.nearest_on_segments(full["x"], full["z"], seg)
+    assert dist.min() >= 0.5 * dx * (1 - 1e-9)
+    assert not geometry.inside_any(full["x"], full["z"], solids).any()
+    parts = [geometry.fluid_particles(regions, solids, dx, complete=True, window=w)
+             for w in ((-1.0, 1.2), (1.2, 1.7), (1.7, 9.0))]
+    ids = np.concatenate([p["id"] for p in parts])
+    assert np.array_equal(np.sort(ids), full["id"])
+    x = np.concatenate([p["x"] for p in parts])[np.argsort(ids)]
+    assert np.array_equal(x, full["x"])
+    # columns hang from the lattice rows, not from a node given back off them
+    assert np.all(full["surface"] == 0.5) and np.all(plain["surface"] == 0.5)

@@ -205,3 +205,27 @@ def test_wendland_slotted_plate_across_a_slab_face_same_on_two_ranks(tmp):
     two = _advance(tmp, SLOTTED, 2, steps=40,
                    extra=extra + ("parallel.cuts=[0.515]", "parallel.rebalance_every=0"))
     _same(one, two)
+
+
+@pytest.mark.parametrize("ranks, cuts", [(2, "[1.3]"), (3, "[0.8, 1.5]")])
+def test_packed_slope_same_on_n_ranks(tmp, ranks, cuts):
+    """Still water over a 1:2 slope, its fill completed and packed (docs/model.md, Initial
+    state) with slab faces through the slope: the packing's shifts cross faces through the
+    halo like any rate, so 1, 2 and 3 ranks start from the same particles (measured 7e-16 m
+    apart) and give the same state and gauges after 40 steps, within round-off.
+
+    With Wendland's kernel: the truncated Gaussian jumps by C e^-9 at R = 4 dx, and water at
+    rest keeps pairs of its lattice at R to round-off, so which side of R such a pair falls
+    is decided by the last bit; from step 25 on, a perturbation of 1e-15 in x (one rank, no
+    MPI involved) grows to 1e-6 m by step 30.  Wendland's W and W' vanish at R: the same
+    perturbation stays at 5e-15 (docs/validation/walls.md)."""
+    from psph import cases
+    from psph.scene import to_toml
+    scene = tmp / "slope_1_2.toml"
+    scene.write_text(to_toml(cases.slope_tank(2.0)))
+    kernel = ("numerics.kernel=wendland", "numerics.h_over_dx=2")
+    one = _advance(tmp, scene, 1, steps=40, extra=kernel)
+    many = _advance(tmp, scene, ranks, steps=40,
+                    extra=kernel + (f"parallel.cuts={cuts}", "parallel.rebalance_every=0"))
+    assert len(one["x"]) == 1200  # the region's 0.75 m^2 at dx = 0.025 m
+    _same(one, many)

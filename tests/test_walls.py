@@ -202,3 +202,44 @@ def test_standing_wave_wall_pressure_does_not_depend_on_where_the_walls_sit():
         assert abs(r["period_ratio"] - 1) < 0.01, (offset, r)
         ratios.append(r["force_ratio"])
     assert max(ratios) - min(ratios) < 0.01, ratios
+
+
+def _near_slope_residual(sim, run):
+    """RMS of |a|/g at rest over the particles within 3 dx of the slope (and below 0.9 d)."""
+    state = (sim.x, sim.z, sim.u, sim.w, sim.rho)
+    k = sim.rates(*state, sim.sources(*state))
+    nrm = np.array([-1.0, run]) / np.hypot(run, 1.0)
+    dist = (sim.x - 1.0) * nrm[0] + sim.z * nrm[1]
+    near = (dist < 3 * sim.dx) & (sim.z < 0.45)
+    return np.sqrt(np.mean((k.u[near] ** 2 + k.w[near] ** 2))) / 9.81, int(near.sum())
+
+
+@pytest.mark.parametrize("run", [2.0, 1.0])
+def test_a_packed_fill_starts_at_rest_against_a_slope(run, monkeypatch):
+    """The lattice fill meets a slope as a staircase: at t = 0 the particles within 3 dx of
+    the face accelerate at about 1.8 g RMS (1:2) into the gaps, which then slosh.  Given back
+    its missing water and packed, the same fill starts within 0.15 g, no particle nearer
+    than a fifth of a spacing to a wall or inside one."""
+    from psph import geometry, simulation
+    sim = Simulation(resolve(cases.slope_tank(run)))
+    packed, n = _near_slope_residual(sim, run)
+    assert sim.pack_iterations > 0 and n > 50
+    _, dist, _ = geometry.nearest_on_segments(sim.x, sim.z, sim.boundaries.segments)
+    # (the hydrostatic start then compresses each column by up to g d / c0^2 = 1 %)
+    assert dist.min() > 0.2 * sim.dx and sim.particles_inside_solids() == 0
+    monkeypatch.setattr(simulation.Simulation, "_pack", lambda self, fill, slanted: None)
+    raw = resolve(cases.slope_tank(run))
+    staircase, _ = _near_slope_residual(Simulation(raw), run)
+    assert packed < 0.15 < 0.5 < staircase, (packed, staircase)
+
+
+@pytest.mark.slow
+def test_still_water_over_a_slope_stays_at_rest():
+    """Still water over a 1:2 slope, packed: by t sqrt(g/d) = 10 the water moves below
+    0.02 sqrt(g d) and the face's gauges read rho g (d - z) within 1.2 % over the last 30 %
+    of the run (docs/validation/walls.md: 0.83 % and 0.006 sqrt(g d) at t sqrt(g/d) = 20;
+    before the packing 1.7 % and 0.09)."""
+    r = cases.run_at_rest(cases.slope_tank(2.0, t_end=10.0 * np.sqrt(0.5 / 9.81)))
+    assert r["wall_returns"] == 0 and r["inside"] == 0 and r["mass_drift"] < 1e-12
+    assert r["umax"] < 0.02, r["umax"]
+    assert np.abs(r["err"]).max() < 0.012, np.abs(r["err"]).max()
