@@ -208,6 +208,26 @@ class RightHandSide:
         self.timer.lap("rates")
         return Rates(vx, vz, ax, az, drho)
 
+    def volume_gradient(self, walls, x, z, s):
+        """grad C_i of the kernel's volume fraction C_i = sum_j V_j W_ij over fluid and ghosts
+        at the owned particles (x, z) from their sources ``s``, for packing
+        (:func:`psph.packing.pack_fill`).  The rate kernel with p = 1 and rho = 1 everywhere
+        and no motion gives Du_i/Dt = -sum_j 2 grad_i W_ij V_j = -2 grad C_i, through the
+        same lists and visibility rule as a step; the ghosts count with their volumes."""
+        n = len(x)
+        src = s["rate_src"].copy()
+        src[:, 2:4] = 0.0
+        src[:, 4] = 1.0
+        ng = len(walls)
+        src[s["inv"][len(s["inv"]) - ng:], 5] = walls.ghosts["vol"]
+        b = s["binning"]
+        ones, zeros = np.ones(n), np.zeros(n)
+        out = [np.empty(n) for _ in range(5)]
+        fluid_rates(x, z, zeros, zeros, ones, ones, s["cell_of"][:n], b["nbr_start"], b["nbr"],
+                    src, s["vx"], s["vz"], s["group"], s["walls"], self.kernel, self.h, self.c0,
+                    self.rho0, 0.0, None, 0.0, 0.0, *out, np.empty(0))
+        return -0.5 * out[1], -0.5 * out[2]
+
     def diffusion(self, x, z, rho, beta, s, dt):
         """The frozen term D_i from the start-of-step state (docs/model.md, Density diffusion);
         ``beta``: the owned particles' weights of the renormalised gradient."""

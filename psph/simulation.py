@@ -22,7 +22,7 @@ from .gauges import Gauges
 from .initial import initial_state
 from .kernels.kernel import SUPPORTS, support_radius
 from .kernels.neighbours import bin_particles
-from .kernels.rates import fluid_rates
+from .packing import pack_fill
 from .parallel.decomposition import balanced_cuts, imbalance, slab_bounds, uniform_cuts
 from .parallel.halo import SlabNeighbours
 from .parallel.reducer import Reducer, world
@@ -313,12 +313,13 @@ class Simulation:
             if self.reducer.sum(len(fill["x"])) == 0:
                 raise SimulationError("the fluid regions contain no particle at this dx")
             if packing:
-                self._pack(fill, slanted)
+                self.pack_iterations = pack_fill(self, fill, slanted)
             start = initial_state(scene, fill, self.reducer, self.c0)
             self.state = ParticleState(fill["id"], x=fill["x"], **start,
                                        beta=self._beta_at(fill["x"], start["z"]))
             self.mass0 = self.reducer.sum(float(self.m.sum()))
             if packing:  # packed particles may have crossed a slab face
+                self.timer.reset()  # the packing's stages are set-up, not steps
                 self.migrate()
         else:
             self._restore(*restart)
@@ -330,81 +331,6 @@ class Simulation:
         self.last_sample = self.gauges.empty_sample()
         self.next_gauge = None  # time of the next gauge sample, kept by run_loop
         self.slabs.plan(self.x)
-
-    #: packing: shift coefficient (of h^2 grad C), largest shift of the first iteration (dx),
-    #: the iterations' limit and the largest shift (dx) at which the packing has converged
-    PACK_RATE, PACK_STEP, PACK_ITERATIONS, PACK_TOLERANCE = 0.5, 0.1, 200, 1e-3
-
-    def _pack(self, fill, slanted):
-        """Pack the fill next to slanted faces (docs/model.md, Initial state).
-
-        The reference fill's particles within 2R of a face on neither axis move down the
-        gradient of the kernel's volume fraction C_i = sum_j V_j W_ij over fluid and ghosts:
-        delta r_i = -PACK_RATE h^2 grad C_i, at most PACK_STEP dx (1 - k/PACK_ITERATIONS) at
-        iteration k, until the largest shift falls below PACK_TOLERANCE dx (Colagrossi et al.
-        2012 pack by a fictitious background pressure; this is its overdamped form, the
-        particle shifting of Lind et al. 2012).  The still-water surface is a mirror for
-        the packing: the fluid within R below it is reflected above it (frozen copies that
-        follow their originals), so the surface particles keep a whole support and the level
-        stays put.  Positions of ``fill`` are updated in place.  Collective.
-        """
-        n = len(fill["x"])
-        x, z = fill["x"].copy(), fill["z"].copy()
-        R, dx = self.reach, self.dx
-        movable = geometry.distance_to_segments(x, z, slanted) < 2.0 * R
-        surface = fill["surface"]
-        segs = self.boundaries.segments
-        mirror = np.flatnonzero(surface - z < R)
-        mx, mz = x[mirror], 2.0 * surface[mirror] - z[mirror]
-        mirror = mirror[~geometry.inside_any(mx, mz, self.solids)]
-        vol = np.concatenate([fill["vol"], fill["vol"][mirror]])
-        nall = n + len(mirror)
-        state = ParticleState(np.zeros(nall, np.int64), x=np.zeros(nall), z=np.zeros(nall),
-                              u=np.zeros(nall), w=np.zeros(nall), rho=np.full(nall, self.rho0),
-                              m=self.rho0 * vol, beta=np.zeros(nall))
-        gh_vol = self.local.ghosts["vol"]
-        ones = np.ones(nall)
-        zeros = np.zeros(nall)
-        out = [np.empty(nall) for _ in range(5)]
-        for it in range(self.PACK_ITERATIONS):
-            state.x = np.concatenate([x, x[mirror]])
-            state.z = np.concatenate([z, 2.0 * surface[mirror] - z[mirror]])
-            self.slabs.plan(state.x)
-            pack = state.packed()
-            s = self.rhs.sources(self.local, pack, self.slabs.exchange(pack))
-            src = s["rate_src"].copy()
-            src[:, 2:4] = 0.0
-            src[:, 4] = 1.0  # p = 1 everywhere: the pressure sum is then -2 grad C
-            src[s["inv"][len(s["inv"]) - len(gh_vol):], 5] = gh_vol
-            b = s["binning"]
-            fluid_rates(state.x, state.z, zeros, zeros, ones, ones, s["cell_of"][:nall],
-                        b["nbr_start"], b["nbr"], src, s["vx"], s["vz"], s["group"], s["walls"],
-                        self.kernel, self.h, self.c0, self.rho0, 0.0, None, 0.0, 0.0, *out,
-                        np.empty(0))
-            shift = 0.5 * self.PACK_RATE * self.h ** 2 * np.stack([out[1][:n], out[2][:n]])
-            shift[:, ~movable] = 0.0
-            size = np.hypot(shift[0], shift[1])
-            # the bound on a shift shrinks to zero over the iterations: a particle that
-            # rattles between two neighbours' supports comes to rest
-            limit = self.PACK_STEP * dx * (1.0 - it / self.PACK_ITERATIONS)
-            shift *= np.minimum(1.0, limit / np.maximum(size, 1e-300))
-            x0, z0 = x.copy(), z.copy()
-            x += shift[0]
-            # the level stays put: no particle rises above its column's surface row
-            z = np.minimum(z + shift[1], surface - 0.5 * dx)
-            # no particle comes within a quarter spacing of a wall (packed, the first layer
-            # stands at 0.42-0.5 dx): in the waterline's corner the clamp above would
-            # otherwise press one onto the face
-            near = geometry.distance_to_segments(x[movable], z[movable], segs) < 0.25 * dx
-            back = np.flatnonzero(movable)[near]
-            x[back], z[back] = x0[back], z0[back]
-            moved = np.hypot(x - x0, z - z0)
-            largest = self.reducer.max(float(moved.max()) if n else 0.0)
-            if largest < self.PACK_TOLERANCE * dx:
-                break
-        self.pack_iterations = it + 1
-        self.timer.reset()  # the step's phases: packing is set-up
-        fill["x"], fill["z"] = x, z
 
     def _beta_at(self, x, z):
         return beta_field(self.scene, x, z, self.structure_segments, self.reach)

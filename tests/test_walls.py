@@ -227,7 +227,7 @@ def test_a_packed_fill_starts_at_rest_against_a_slope(run, monkeypatch):
     _, dist, _ = geometry.nearest_on_segments(sim.x, sim.z, sim.boundaries.segments)
     # (the hydrostatic start then compresses each column by up to g d / c0^2 = 1 %)
     assert dist.min() > 0.2 * sim.dx and sim.particles_inside_solids() == 0
-    monkeypatch.setattr(simulation.Simulation, "_pack", lambda self, fill, slanted: None)
+    monkeypatch.setattr(simulation, "pack_fill", lambda sim, fill, slanted: 0)
     raw = resolve(cases.slope_tank(run))
     staircase, _ = _near_slope_residual(Simulation(raw), run)
     assert packed < 0.15 < 0.5 < staircase, (packed, staircase)

@@ -1,0 +1,81 @@
+"""Packing the fill against slanted walls before a hydrostatic start (docs/model.md, Solid
+walls, item 6).
+
+A lattice meets a face on neither axis as a staircase; :func:`psph.geometry.fluid_particles`
+with ``complete`` gives the region back the water the staircase loses, and :func:`pack_fill`
+moves the particles near such faces until the kernel's volume fraction is even, through the
+same sources, halo and rate kernel as a step (so every rank count packs alike).
+"""
+import numpy as np
+
+from . import geometry
+from .particles import ParticleState
+
+#: shift coefficient, of h^2 grad C
+RATE = 0.5
+#: largest shift of the first iteration (dx); the bound shrinks linearly to 0 at ITERATIONS
+STEP = 0.1
+#: the iterations' limit
+ITERATIONS = 200
+#: the largest shift (dx) at which the packing has converged
+TOLERANCE = 1e-3
+
+
+def pack_fill(sim, fill, slanted):
+    """Pack ``fill`` (positions updated in place) near the ``slanted`` faces (segments).
+
+    The particles within 2R of a slanted face move down the gradient of the kernel's volume
+    fraction C_i = sum_j V_j W_ij over fluid and ghosts, delta r_i = -RATE h^2 grad C_i, at
+    most STEP dx (1 - k/ITERATIONS) at iteration k, until the largest shift falls below
+    TOLERANCE dx: the particle-shifting form (Lind et al. 2012) of packing by a fictitious
+    background pressure (Colagrossi et al. 2012).  The still-water surface is a mirror: the
+    fluid within R below it is reflected above it as frozen copies that follow their
+    originals, so surface particles keep a whole support, and no particle rises above its
+    column's top row or comes within dx/4 of a wall.  ``sim`` provides the rank's right-hand
+    side, walls, slabs and reducer (:class:`psph.simulation.Simulation`).  Collective.
+
+    Returns
+    -------
+    int
+        The iterations taken.
+    """
+    n = len(fill["x"])
+    x, z = fill["x"].copy(), fill["z"].copy()
+    dx = sim.dx
+    movable = geometry.distance_to_segments(x, z, slanted) < 2.0 * sim.reach
+    surface = fill["surface"]
+    segs = sim.boundaries.segments
+    mirror = np.flatnonzero(surface - z < sim.reach)
+    mirror = mirror[~geometry.inside_any(x[mirror], 2.0 * surface[mirror] - z[mirror],
+                                         sim.solids)]
+    vol = np.concatenate([fill["vol"], fill["vol"][mirror]])
+    nall = n + len(mirror)
+    state = ParticleState(np.zeros(nall, np.int64), x=np.zeros(nall), z=np.zeros(nall),
+                          u=np.zeros(nall), w=np.zeros(nall), rho=np.full(nall, sim.rho0),
+                          m=sim.rho0 * vol, beta=np.zeros(nall))
+    for it in range(ITERATIONS):
+        state.x = np.concatenate([x, x[mirror]])
+        state.z = np.concatenate([z, 2.0 * surface[mirror] - z[mirror]])
+        sim.slabs.plan(state.x)
+        pack = state.packed()
+        s = sim.rhs.sources(sim.local, pack, sim.slabs.exchange(pack))
+        gx, gz = sim.rhs.volume_gradient(sim.local, state.x, state.z, s)
+        shift = -RATE * sim.h ** 2 * np.stack([gx[:n], gz[:n]])
+        shift[:, ~movable] = 0.0
+        size = np.hypot(shift[0], shift[1])
+        # the bound shrinks to zero: a particle rattling between two supports comes to rest
+        limit = STEP * dx * (1.0 - it / ITERATIONS)
+        shift *= np.minimum(1.0, limit / np.maximum(size, 1e-300))
+        x0, z0 = x.copy(), z.copy()
+        x += shift[0]
+        z = np.minimum(z + shift[1], surface - 0.5 * dx)  # the level stays put
+        # packed, the first layer stands 0.42-0.5 dx from a face; in the waterline's corner
+        # the bound above would otherwise press a particle onto it
+        near = geometry.distance_to_segments(x[movable], z[movable], segs) < 0.25 * dx
+        back = np.flatnonzero(movable)[near]
+        x[back], z[back] = x0[back], z0[back]
+        largest = sim.reducer.max(float(np.hypot(x - x0, z - z0).max()) if n else 0.0)
+        if largest < TOLERANCE * dx:
+            break
+    fill["x"], fill["z"] = x, z
+    return it + 1
