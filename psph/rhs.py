@@ -61,6 +61,7 @@ class RightHandSide:
         self.alpha = num["alpha"]
         self.eps_xsph = num["xsph"]
         self.no_slip = num["wall_slip"] == "no"
+        self.ghost_spacing_volume = num["ghost_volume"] == "spacing"
         self.formulation = num["diffusion"]
         self.mode = kdiff.FORMULATIONS[self.formulation]
         self.delta = num["delta"]
@@ -177,7 +178,9 @@ class RightHandSide:
             rows[U, gpos] = gu
             rows[W, gpos] = gw
             rows[RHO, gpos] = grho
-            rows[V, gpos] = walls.m / grho
+            # the ghosts stand at fixed spacings while the water beside them is compressed
+            # by its pressure: with V = m / rho_G a deep wall looks up to g d / c0^2 emptier
+            rows[V, gpos] = gh["vol"] if self.ghost_spacing_volume else walls.m / grho
         s["rate_src"] = np.empty((rows.shape[1], len(RATE_COLUMNS)))
         rate_sources(rows, s["rate_src"])
         self.timer.lap("ghost_fill")

@@ -205,6 +205,11 @@ SCHEMA = {
         "alpha": (_num(0.0, 1.0), 0.01, "", "artificial viscosity coefficient"),
         "xsph": (_num(0.0, 1.0), 0.25, "", "XSPH coefficient eps_X"),
         "wall_slip": (_choice("free", "no"), "free", "", "ghost velocity condition"),
+        "ghost_volume": (_choice("pressure", "spacing"), "pressure", "",
+                         "a ghost's volume V_j in the pair sums: pressure, its mass over its "
+                         "density, rho0 A / rho_G; spacing, its area A in the layers, so the "
+                         "wall is as full as the compressed water beside it (docs/model.md, "
+                         "Solid walls; docs/validation/walls.md)"),
         "escape": (_choice("stop", "remove"), "stop", "",
                    "a fluid particle that leaves the flume's box: stop the run (the last "
                    "checkpoint is kept), or remove it and count it (summary.json escaped)"),

@@ -243,3 +243,37 @@ def test_still_water_over_a_slope_stays_at_rest():
     assert r["wall_returns"] == 0 and r["inside"] == 0 and r["mass_drift"] < 1e-12
     assert r["umax"] < 0.02, r["umax"]
     assert np.abs(r["err"]).max() < 0.012, np.abs(r["err"]).max()
+
+
+def test_spacing_ghost_volume_removes_the_floor_s_excess():
+    """The ghosts stand at fixed spacings while the water beside them is compressed by its
+    pressure, so with V_G = m / rho_G the wall looks up to g d / c0^2 (1 % here) emptier than
+    the water and the first layers settle above hydrostatic: the floor gauge of the offset
+    tank reads +0.8 % (AN) over t = 1.4-2 s.  With ``numerics.ghost_volume = "spacing"``
+    (V_G = its area) every gauge reads within 0.5 % and the floor within 0.35 %
+    (docs/validation/walls.md: 0.06 % over 2.1-3 s)."""
+    errs = {}
+    for volume in ("pressure", "spacing"):
+        raw = cases.offset_tank(0.5, t_end=2.0, diffusion="AN")
+        raw["numerics"]["ghost_volume"] = volume
+        sim = Simulation(resolve(raw))
+        rows = []
+        run_loop(sim, 2.0, on_gauges=lambda t, p: rows.append((t, *p)), gauge_dt=0.02)
+        a = np.array(rows)
+        p = a[a[:, 0] > 1.4, 1:].mean(axis=0)
+        errs[volume] = (p - RHO_G * (sim.gauges.swl - sim.gauges.z)) / (RHO_G * 1.0)
+    floor = sim.gauges.names.index("bottom")
+    assert errs["pressure"][floor] > 0.006, errs
+    assert abs(errs["spacing"][floor]) < 0.0035 and np.all(np.abs(errs["spacing"]) < 0.005), errs
+
+
+@pytest.mark.slow
+def test_spacing_ghost_volume_keeps_a_steep_slope_at_rest():
+    """Still water over a 1:1 slope, packed, with ``ghost_volume = "spacing"``: the face reads
+    within 1 % and the water moves below 1e-2 sqrt(g d) at t sqrt(g/d) = 20, the issue's
+    bounds (with "pressure": 1.76 % within 4 dx of the toe and 0.012; docs/validation/walls.md)."""
+    raw = cases.slope_tank(1.0)
+    raw["numerics"]["ghost_volume"] = "spacing"
+    r = cases.run_at_rest(raw)
+    assert r["wall_returns"] == 0 and r["inside"] == 0
+    assert np.abs(r["err"]).max() < 0.01 and r["umax"] < 0.01, (np.abs(r["err"]).max(), r["umax"])
