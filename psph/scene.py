@@ -208,8 +208,9 @@ SCHEMA = {
         "ghost_volume": (_choice("pressure", "spacing"), "pressure", "",
                          "a ghost's volume V_j in the pair sums: pressure, its mass over its "
                          "density, rho0 A / rho_G; spacing, its area A in the layers, so the "
-                         "wall is as full as the compressed water beside it (docs/model.md, "
-                         "Solid walls; docs/validation/walls.md)"),
+                         "wall is as full as the compressed water beside it: better at rest, "
+                         "worse for waves (docs/model.md, Solid walls; "
+                         "docs/validation/walls.md)"),
         "escape": (_choice("stop", "remove"), "stop", "",
                    "a fluid particle that leaves the flume's box: stop the run (the last "
                    "checkpoint is kept), or remove it and count it (summary.json escaped)"),
