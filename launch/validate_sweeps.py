@@ -153,6 +153,15 @@ def pareto_section(rows):
     return lines
 
 
+def _stability_cell(r):
+    """A dam-break cell: stable with its band fraction and wall returns, or failed with its
+    cause and t* (H = 0.3 m)."""
+    if str(r["status"]) == "completed":
+        return f"stable, band {_fmt(r['band'], 2)}, {int(r['wall_returns'])} returns"
+    return (f"**failed** ({r['failure_cause']}, t* = "
+            f"{_fmt(float(r['failure_t']) * math.sqrt(9.81 / 0.3))})")
+
+
 def stability_section(rows):
     cfls = list(dict.fromkeys(r["numerics.cfl"] for r in rows))
     deltas = list(dict.fromkeys(r["numerics.delta"] for r in rows))
@@ -162,7 +171,6 @@ def stability_section(rows):
              "band: share of the experiment's samples in t* in [2, 7] inside the 2.5-97.5 % "
              "band, mean of sensors 2-4) and wall returns, or failed with its cause and t*. "
              "The defaults (CFL 1, delta 0.1, alpha 0.01) are marked *.", ""]
-    tstar = math.sqrt(9.81 / 0.3)
     for a in alphas:
         lines += [f"alpha = {a:g}:", "", "| CFL \\ delta | " + " | ".join(f"{d:g}" for d in deltas)
                   + " |", "|---" * (1 + len(deltas)) + "|"]
@@ -172,12 +180,7 @@ def stability_section(rows):
                 r = next(r for r in rows if r["numerics.cfl"] == c and r["numerics.delta"] == d
                          and r["numerics.alpha"] == a)
                 star = "*" if (c, d, a) == (1.0, 0.1, 0.01) else ""
-                if str(r["status"]) == "completed":
-                    cells.append(f"{star}stable, band {_fmt(r['band'], 2)}, "
-                                 f"{int(r['wall_returns'])} returns")
-                else:
-                    cells.append(f"{star}**failed** ({r['failure_cause']}, t* = "
-                                 f"{_fmt(float(r['failure_t']) * tstar)})")
+                cells.append(star + _stability_cell(r))
             lines.append(f"| {c:g} | " + " | ".join(cells) + " |")
         lines.append("")
     stable = sum(str(r["status"]) == "completed" for r in rows)
@@ -189,19 +192,13 @@ def stability_xsph_section(rows):
     lines = ["## Stability map, XSPH axis (dam_break at H/20, MO, delta 0.1)", "",
              "The map's eps_X is the default 0.25; here 0 and 0.5, each cell as above.", "",
              "| CFL | alpha | eps_X = 0 | eps_X = 0.5 |", "|---|---|---|---|"]
-    tstar = math.sqrt(9.81 / 0.3)
     for c in dict.fromkeys(r["numerics.cfl"] for r in rows):
         for a in dict.fromkeys(r["numerics.alpha"] for r in rows):
             cells = []
             for e in (0.0, 0.5):
                 r = next(r for r in rows if r["numerics.cfl"] == c and r["numerics.alpha"] == a
                          and r["numerics.xsph"] == e)
-                if str(r["status"]) == "completed":
-                    cells.append(f"stable, band {_fmt(r['band'], 2)}, "
-                                 f"{int(r['wall_returns'])} returns")
-                else:
-                    cells.append(f"**failed** ({r['failure_cause']}, t* = "
-                                 f"{_fmt(float(r['failure_t']) * tstar)})")
+                cells.append(_stability_cell(r))
             lines.append(f"| {c:g} | {a:g} | " + " | ".join(cells) + " |")
     stable = sum(str(r["status"]) == "completed" for r in rows)
     return lines + ["", f"{stable} of {len(rows)} cells stable.", ""]
