@@ -238,19 +238,28 @@ def polygon_area(poly):
     return 0.5 * abs(float(np.sum(x * np.roll(z, -1) - np.roll(x, -1) * z)))
 
 
-def _wet_area(poly, excluded, dx):
-    """Area of ``poly`` outside the ``excluded`` polygons: exact when none overlaps it, else
-    the overlap is sampled on a lattice of dx/16."""
+def _wet_area(poly, excluded, dx, sub=16):
+    """Area of ``poly`` outside the ``excluded`` polygons: the shoelace area less the overlap,
+    which is sampled sub x sub times in each cell of the region's lattice that an excluded
+    polygon can reach (its centre inside one, or nearer to one's boundary than half the
+    cell's diagonal); exact when none overlaps."""
     area = polygon_area(poly)
     if not excluded:
         return area
-    x0, z0, sx, sz, ni, nk = region_lattice(poly, dx / 16)
+    x0, z0, sx, sz, ni, nk = region_lattice(poly, dx)
     ii, kk = np.meshgrid(np.arange(ni), np.arange(nk))
-    x = x0 + (ii.ravel() + 0.5) * sx
-    z = z0 + (kk.ravel() + 0.5) * sz
-    inside = points_in_polygon(x, z, poly)
-    covered = inside & inside_any(x, z, excluded)
-    return area - covered.sum() * sx * sz
+    cx = x0 + (ii.ravel() + 0.5) * sx
+    cz = z0 + (kk.ravel() + 0.5) * sz
+    edges = np.concatenate([np.stack([p, np.roll(p, -1, axis=0)], axis=1) for p in excluded])
+    reach = inside_any(cx, cz, excluded) | (distance_to_segments(cx, cz, edges)
+                                            < 0.5 * math.hypot(sx, sz))
+    if not reach.any():
+        return area
+    fx, fz = np.meshgrid((np.arange(sub) + 0.5) / sub - 0.5, (np.arange(sub) + 0.5) / sub - 0.5)
+    px = (cx[reach][:, None] + fx.ravel()[None] * sx).ravel()
+    pz = (cz[reach][:, None] + fz.ravel()[None] * sz).ravel()
+    covered = points_in_polygon(px, pz, poly) & inside_any(px, pz, excluded)
+    return area - covered.sum() * sx * sz / sub ** 2
 
 
 def fluid_particles(regions, solids, dx, window=None, surfaces=None, complete=False):
