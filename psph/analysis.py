@@ -511,25 +511,110 @@ def harmonic_drift(t, y, period, window_periods=2):
     return np.array(centres), np.array(amps)
 
 
-def paddle_reflection(t, eta, x, period, depth, before, after, g=9.81):
+def paddle_reflection(t, eta, x, period, depth, before, after, window_periods=2, g=9.81):
     """Reflection coefficient of a wavemaker at its design frequency, from wave gauges at
-    ``x`` in front of it.  In ``before`` (t0, t1) only the generated wave has passed them; in
-    ``after`` the waves reflected by the far end have come back and been re-reflected.  The
-    paddle's re-reflection is the change of the incident (+x) complex amplitude,
-    K_p = |c_i(after) - c_i(before)| / |c_r(after)| (:func:`incident_reflected`, two or
-    three gauges).  Returns a dict with K_p and the amplitudes."""
+    ``x`` (m from the paddle's mean face) in front of it.
+
+    In ``before`` (t0, t1) only the generated wave has passed the gauges: its incident
+    complex amplitude at x = 0 is c_g (:func:`incident_reflected`).  In ``after`` the far
+    end's reflection has come back; in windows of ``window_periods`` periods, stepped by
+    one period, each window gives c_i(n) and c_r(n), both referred to x = 0.  At the paddle
+    the incident wave is what it generates plus what it re-reflects,
+    c_i(t_n) = c_g + R c_r(t_n - l), where the lag l is the reflected wave's round trip
+    between the gauges' centre and the paddle at the group velocity (c_r linearly
+    interpolated between window centres); R is the least-squares fit over the windows and
+    K_p = |R|.  The fit uses how the amplitudes of a
+    flume that beats and resonates vary from window to window; one long window's ratio
+    cannot tell the re-reflection from the resonance's growth.
+
+    Returns a dict: ``K_p``, ``R`` (complex, as ``[re, im]``), ``fit_residual`` (rms misfit
+    over |c_g|), ``a_generated``, ``a_incident_after`` and ``a_reflected_after`` (means over
+    the windows, m), ``K_wall_after`` (their ratio) and ``windows``.
+    """
+    from .waves import group_velocity
     t = np.asarray(t)
     eta = np.asarray(eta)
-    res = {}
-    for name, (a, b) in (("before", before), ("after", after)):
-        sel = (t >= a) & (t <= b)
+    x = np.asarray(x, dtype=np.float64)
+    nan = {"K_p": float("nan"), "R": [float("nan")] * 2, "fit_residual": float("nan"),
+           "a_generated": float("nan"), "a_incident_after": float("nan"),
+           "a_reflected_after": float("nan"), "K_wall_after": float("nan"), "windows": 0}
+    sel = (t >= before[0]) & (t <= before[1])
+    if sel.sum() < 8:
+        return nan
+    c_g = incident_reflected(t[sel], eta[:, sel], x, period, depth, g)["c_i"]
+    lag = 2.0 * float(np.mean(x)) / group_velocity(period, depth, g)
+    ci, cr, tc = [], [], []
+    t0 = after[0]
+    while t0 + window_periods * period <= after[1] + 1e-9:
+        sel = (t >= t0) & (t < t0 + window_periods * period)
         if sel.sum() < 8:
-            return {"K_p": float("nan"), "a_generated": float("nan"),
-                    "a_incident_after": float("nan"), "a_reflected_after": float("nan"),
-                    "K_wall_after": float("nan")}
-        res[name] = incident_reflected(t[sel], eta[:, sel], x, period, depth, g)
-    dc = res["after"]["c_i"] - res["before"]["c_i"]
-    a_r = res["after"]["a_r"]
-    return {"K_p": float(abs(dc) / a_r) if a_r > 0 else float("nan"), "a_generated": res["before"]["a_i"],
-            "a_incident_after": res["after"]["a_i"], "a_reflected_after": res["after"]["a_r"],
-            "K_wall_after": res["after"]["K_r"]}
+            return nan
+        fit = incident_reflected(t[sel], eta[:, sel], x, period, depth, g)
+        ci.append(fit["c_i"])
+        cr.append(fit["c_r"])
+        tc.append(t0 + 0.5 * window_periods * period)
+        t0 += period
+    ci, cr, tc = np.array(ci), np.array(cr), np.array(tc)
+    use = tc - lag >= tc[0] if len(tc) else tc > 0
+    if use.sum() < 2:
+        return nan
+    # the reflected amplitude one round trip earlier, between window centres
+    q = (np.interp(tc[use] - lag, tc, cr.real) + 1j * np.interp(tc[use] - lag, tc, cr.imag))
+    y = ci[use] - c_g
+    R = complex(np.sum(y * np.conj(q)) / np.sum(np.abs(q) ** 2))
+    resid = float(np.sqrt(np.mean(np.abs(y - R * q) ** 2)) / abs(c_g))
+    a_i, a_r = float(np.mean(np.abs(ci))), float(np.mean(np.abs(cr)))
+    return {"K_p": abs(R), "R": [R.real, R.imag], "fit_residual": resid,
+            "a_generated": float(abs(c_g)), "a_incident_after": a_i,
+            "a_reflected_after": a_r, "K_wall_after": a_r / a_i, "windows": int(len(y))}
+
+
+def incident_reflected_spectrum(t, eta, x, depth, f_band=None, g=9.81):
+    """Incident and reflected spectra of an irregular sea from three (or more) wave gauges
+    at ``x``, frequency by frequency (Mansard and Funke 1980; docs/oracles.md section 8).
+
+    Each gauge's record (uniform samples, the same times) is Fourier transformed; at every
+    frequency f of the transform, with k from linear dispersion at f, the gauges' complex
+    amplitudes c_p (eta_p ~ Re{c_p e^(-i w t)}) are fitted by least squares as
+    c_p = A_I e^(i k x_p) + A_R e^(-i k x_p).  Where the gauges cannot separate the two
+    (the smallest singular value of that 3 x 2 system under 0.1 of the largest, i.e. some
+    k (x_q - x_p) near a multiple of pi) the bin is left out.  The spectra are one-sided
+    periodograms as in :func:`sea_state` (sum S df = variance).
+
+    Returns a dict: ``f``, ``S_i``, ``S_r`` (arrays, NaN where left out), ``K_r`` =
+    sqrt(m0_R / m0_I) over ``f_band`` (default: every resolved bin), ``K_r_f`` (per bin),
+    and ``kept`` (the fraction of the band's incident energy in the bins kept).
+    """
+    from .waves import wavenumber
+    t = np.asarray(t, dtype=np.float64)
+    eta = np.asarray(eta, dtype=np.float64)
+    x = np.asarray(x, dtype=np.float64)
+    n_s = eta.shape[1]
+    dt = (t[-1] - t[0]) / max(n_s - 1, 1)
+    # conj: numpy's transform multiplies by e^(-i w t), the amplitudes here by e^(+i w t)
+    C = np.conj(np.fft.rfft(eta - eta.mean(axis=1, keepdims=True), axis=1)) * (2.0 / n_s)
+    f = np.fft.rfftfreq(n_s, dt)
+    df = f[1] - f[0]
+    S_i = np.full(len(f), np.nan)
+    S_r = np.full(len(f), np.nan)
+    for q in range(1, len(f)):
+        k = wavenumber(1.0 / f[q], depth, g)
+        B = np.stack([np.exp(1j * k * x), np.exp(-1j * k * x)], axis=1)
+        sv = np.linalg.svd(B, compute_uv=False)
+        if sv[-1] < 0.1 * sv[0]:
+            continue
+        (ai, ar), *_ = np.linalg.lstsq(B, C[:, q], rcond=None)
+        # a component of amplitude a holds a^2 / 2 of variance in its bin of width df
+        S_i[q] = 0.5 * abs(ai) ** 2 / df
+        S_r[q] = 0.5 * abs(ar) ** 2 / df
+    lo, hi = (f[1], f[-1]) if f_band is None else f_band
+    band = (f >= lo) & (f <= hi)
+    ok = band & np.isfinite(S_i)
+    m0_i, m0_r = float(np.sum(S_i[ok]) * df), float(np.sum(S_r[ok]) * df)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        K_f = np.sqrt(S_r / S_i)
+    # the share of the incident energy the kept bins hold, from the gauges' mean spectrum
+    S_mean = np.mean(np.abs(C) ** 2, axis=0)
+    kept = float(np.sum(S_mean[ok]) / np.sum(S_mean[band])) if np.sum(S_mean[band]) > 0 else 0.0
+    return {"f": f, "S_i": S_i, "S_r": S_r, "K_r": math.sqrt(m0_r / m0_i) if m0_i > 0 else float("nan"),
+            "K_r_f": K_f, "kept": kept}

@@ -18,6 +18,7 @@ from .gauges import Gauges
 from .kernels import diffusion as kdiff
 from .kernels.kernel import KERNELS, WENDLAND, support_radius
 from .scene import SceneError
+from . import waves
 from .waves import validity_warnings
 
 #: memory one fluid particle needs in a run, bytes (state, RK4 stages, neighbour cells,
@@ -238,6 +239,21 @@ def _absorption_check(scene):
     if not g["x"] > face:
         raise SceneError(f"wavemaker.absorption_gauge = {g['name']!r}: at x = {g['x']:g} m, not "
                          f"in front of the paddle's face at x = {face:g} m")
+    if wm["absorption"] == "separation":
+        far = next(f for f in scene["gauge"] if f["name"] == wm["absorption_gauge_far"])
+        span = far["x"] - g["x"]
+        if not span > 0:
+            raise SceneError(f"wavemaker.absorption_gauge_far = {far['name']!r}: at x = "
+                             f"{far['x']:g} m, not farther from the paddle than "
+                             f"absorption_gauge at x = {g['x']:g} m")
+        k = waves.wavenumber(wm["period"], scene["water"]["depth"], scene["physics"]["g"])
+        # the separation divides by 2 sin(k span): gauges near a multiple of half a
+        # wavelength apart cannot tell the incident wave from the reflected one
+        if abs(math.sin(k * span)) < 0.3:
+            raise SceneError(f"wavemaker.absorption_gauge_far = {far['name']!r}: {span:g} m from "
+                             f"absorption_gauge, k * span = {k * span:.2f} rad; allowed: "
+                             f"|sin(k span)| >= 0.3 (span not near a multiple of half a "
+                             f"wavelength, {math.pi / k:.3f} m)")
 
 
 def check_scene(scene, ranks=1):

@@ -253,14 +253,23 @@ SCHEMA = {
                          "with the evanescent modes (psph.waves.PistonSecondOrder)"),
         "ramp": (_num(0.0), 0.0, "s", "duration of the start-up ramp (piston, 0: one period; "
                                       "file, 0: none; irregular, 0: 2 tp)"),
-        "absorption": (_choice("none", "linear"), "none", "",
-                       "piston: active absorption of reflected waves (docs/model.md, Wavemaker)"),
+        "absorption": (_choice("none", "linear", "separation"), "none", "",
+                       "piston: active absorption of reflected waves (docs/model.md, Wavemaker); "
+                       "linear: one gauge less linear theory's generated wave; separation: "
+                       "incident and reflected waves separated from two gauges"),
         "absorption_gauge": (_str, "", "", "absorption: the [[gauge]] of type wave, in front of "
                                            "the paddle, that measures the elevation"),
+        "absorption_gauge_far": (_str, "", "", "separation: the second wave [[gauge]], farther "
+                                               "from the paddle than absorption_gauge"),
         "hs": (_num(0.0), 0.0, "m", "irregular: significant height Hm0 of the target spectrum"),
         "tp": (_num(0.0), 0.0, "s", "irregular: peak period"),
         "gamma": (_num(1.0, 20.0), 3.3, "", "irregular: JONSWAP peak enhancement (1: Pierson-Moskowitz)"),
         "seed": (_num(0, integer=True), 0, "", "irregular: seed of the random phases"),
+        "irregular_order": (_num(1, 2, integer=True), 1, "",
+                            "irregular: 1: first-order strokes; 2: plus the second-order sub- and "
+                            "superharmonic strokes that cancel the spurious free waves of every "
+                            "pair of components (Schaffer 1996; about a minute to set up for 600 "
+                            "components)"),
         "components": (_num(1, 10000, integer=True), 200, "",
                        "irregular: number of equally spaced components in 0.5-3 fp"),
         "theory": (_num(1, 3, integer=True), 3, "", "Stokes order of the target wave (reports and warnings)"),
@@ -421,10 +430,13 @@ def resolve(raw):
             raise SceneError(f"wavemaker.absorption = {wm['absorption']!r}: only with "
                              f"wavemaker.type = 'piston' (the target wave is what it keeps)")
         waves_ = [g["name"] for g in scene["gauge"] if g["type"] == "wave"]
-        if wm["absorption_gauge"] not in waves_:
-            raise SceneError(f"wavemaker.absorption_gauge = {wm['absorption_gauge']!r}: must "
-                             f"name a [[gauge]] of type 'wave' (wave gauges: "
-                             f"{', '.join(map(repr, waves_)) or 'none'})")
+        keys = ["absorption_gauge"] + (["absorption_gauge_far"]
+                                       if wm["absorption"] == "separation" else [])
+        for key in keys:
+            if wm[key] not in waves_:
+                raise SceneError(f"wavemaker.{key} = {wm[key]!r}: must name a [[gauge]] of "
+                                 f"type 'wave' (wave gauges: "
+                                 f"{', '.join(map(repr, waves_)) or 'none'})")
     if wm["type"] == "irregular":
         for key in ("hs", "tp"):
             if not wm[key] > 0:

@@ -50,6 +50,7 @@ class SimulationError(RuntimeError):
 # does matters only from the first escape on)
 _HASH_FREE = {"time": ("t_end", "max_steps"), "numerics": ("escape",)}
 _HASH_NEUTRAL = {("wavemaker", "gain"): 1.0, ("wavemaker", "second_order"): "madsen",
+                 ("wavemaker", "irregular_order"): 1, ("wavemaker", "absorption_gauge_far"): "",
                  ("wavemaker", "file"): "", ("wavemaker", "absorption"): "none",
                  ("wavemaker", "absorption_gauge"): "", ("wavemaker", "hs"): 0.0,
                  ("wavemaker", "tp"): 0.0, ("wavemaker", "gamma"): 3.3, ("wavemaker", "seed"): 0,
@@ -93,7 +94,8 @@ def piston_motion(scene):
     if wm["type"] == "irregular":
         return IrregularPiston(wm["hs"], wm["tp"], scene["water"]["depth"], gamma=wm["gamma"],
                                seed=wm["seed"], components=wm["components"],
-                               ramp=wm["ramp"] or None, g=scene["physics"]["g"])
+                               ramp=wm["ramp"] or None, g=scene["physics"]["g"],
+                               order=wm["irregular_order"])
     return PistonSignal(wm["gain"] * wm["height"], wm["period"], scene["water"]["depth"],
                         order=wm["order"], ramp=wm["ramp"] or None, g=scene["physics"]["g"],
                         second_order=wm["second_order"])
@@ -265,12 +267,15 @@ class Simulation:
         if wm["type"] != "none":
             self.piston_index = [s_["name"] for s_ in scene["solid"]].index(wm["solid"])
             self.piston = piston_motion(scene)
-            if wm["absorption"] == "linear":
+            if wm["absorption"] != "none":
                 face = float(self.solids[self.piston_index][:, 0].max())
                 gauge = next(g for g in scene["gauge"] if g["name"] == wm["absorption_gauge"])
+                far = next((g["x"] - face for g in scene["gauge"]
+                            if wm["absorption"] == "separation"
+                            and g["name"] == wm["absorption_gauge_far"]), None)
                 self.piston = self.absorber = AbsorbingPiston(
                     self.piston, wm["period"], scene["water"]["depth"], gauge["x"] - face,
-                    g=self.g)
+                    g=self.g, x_far=far)
         self.piston_x = 0.0
         stroke = self.piston.stroke if self.piston is not None else 0.0
         self.boundaries = Boundaries(self.solids, self.wet_box, self.dx, self.h,
@@ -326,7 +331,9 @@ class Simulation:
             self._build_local()
         self.gauges = Gauges(scene, self.dx)
         if self.absorber is not None:
-            self.absorber_gauge = self.gauges.wave_names.index(wm["absorption_gauge"])
+            names = ["absorption_gauge"] + (["absorption_gauge_far"]
+                                            if wm["absorption"] == "separation" else [])
+            self.absorber_gauge = [self.gauges.wave_names.index(wm[n]) for n in names]
         self.gauge_view = self.boundaries.gauge_anchors(*self.gauges.query_points())
         self.last_sample = self.gauges.empty_sample()
         self.next_gauge = None  # time of the next gauge sample, kept by run_loop
@@ -680,7 +687,8 @@ def run_loop(sim, t_end, on_gauges=None, on_progress=None, progress_s=5.0, gauge
             # sample the start-of-step state, which the step already binned
             p_g = sim.sample_gauges(s)
             if sim.absorber is not None:
-                sim.absorber.update(sim.t, sim.t - sim.dt, sim.eta_sample[sim.absorber_gauge])
+                eta = sim.eta_sample
+                sim.absorber.update(sim.t, sim.t - sim.dt, [eta[i] for i in sim.absorber_gauge])
             if on_gauges is not None:
                 on_gauges(sim.t - sim.dt, p_g)
             next_gauge += gauge_dt if gauge_dt > 0 else 0.0

@@ -78,6 +78,24 @@ def evanescent_wavenumbers(omega, h, n, g=G):
     return out
 
 
+def piston_evanescent_elevation(omega, h, x, modes=200, g=G):
+    """Elevation of a piston's evanescent modes at distance x, per unit paddle displacement.
+
+    Linear wavemaker theory (Havelock; Dean and Dalrymple 1991): a uniform paddle velocity
+    U(t) at one frequency projects onto the eigenmodes cos kappa_j (z + h) e^(-kappa_j x),
+    whose amplitudes are U (sin kappa_j h / kappa_j) / (kappa_j N_j),
+    N_j = (2 kappa_j h + sin 2 kappa_j h) / (4 kappa_j); their elevation is in phase with the
+    displacement X, eta_e(x, t) = E(x) X(t) with
+    E(x) = -(omega^2 / g) sum_j 2 sin(2 kappa_j h) e^(-kappa_j x) / (kappa_j (2 kappa_j h + sin 2 kappa_j h)).
+    The progressive part is (m1 / omega) U(t - x / c) (Biesel).  E(0) is about 0.5 m1 in
+    deep water, so a gauge within a few tenths of a depth of the paddle sees it.
+    """
+    kap = evanescent_wavenumbers(omega, h, modes, g)
+    s2 = np.sin(2.0 * kap * h)
+    terms = 2.0 * s2 * np.exp(-kap * x) / (kap * (2.0 * kap * h + s2))
+    return float(-(omega * omega / g) * np.sum(terms))
+
+
 def _cosh_overlap(a, b, h):
     """int_{-h}^0 cosh a(z+h) cosh b(z+h) dz for a != b (complex a, b)."""
     return (a * np.sinh(a * h) * np.cosh(b * h) - b * np.cosh(a * h) * np.sinh(b * h)) / (a * a - b * b)
@@ -154,6 +172,82 @@ class PistonSecondOrder:
     def free_wave(self, stroke):
         """Free second harmonic (complex, m) for a 2w stroke c + i s added to the sinusoid."""
         return self.spurious + self.transfer * stroke
+
+
+def piston_modes(omega, X, h, modes, g=G):
+    """First-order potential of a piston moving X(t) = Re{X e^(-i w t)}: the wavenumbers
+    k_j (the propagating k, then i kappa_j of the evanescent modes) and the amplitudes A_j of
+    phi = sum A_j cosh k_j (z + h) e^(i k_j x) (the uniform paddle velocity projected on
+    each eigenmode, whose norm is int cosh^2 k_j (z + h) dz), as in
+    :class:`PistonSecondOrder`."""
+    kj = np.concatenate([[complex(wavenumber(2 * math.pi / omega, h, g))],
+                         1j * evanescent_wavenumbers(omega, h, modes, g)])
+    norm = (2 * kj * h + np.sinh(2 * kj * h)) / (4 * kj)
+    A = (-1j * omega * X) * (np.sinh(kj * h) / kj) / (1j * kj * norm)
+    return kj, A
+
+
+def second_order_pair_stroke(wa, ka, Aa, Xa, wb, kb, Ab, Xb, h, g=G, ks=None):
+    """The second-order stroke at w = wa + wb that cancels the free wave two first-order
+    piston components radiate together (Schaeffer 1996's theory, the cross terms).
+
+    Component a is one frequency wa with modes ``ka, Aa`` (:func:`piston_modes`) and
+    displacement ``Xa``; b may be many: ``wb`` (n,), ``kb, Ab`` (n, M), ``Xb`` (n,).  For the
+    difference frequency pass b conjugated: -wb, -conj(kb), conj(Ab), conj(Xb) (the field
+    Re{B e^(-i wb t)} is also Re{B* e^(+i wb t)}).  The cross products of the two fields
+    force the free surface as in :class:`PistonSecondOrder`, each distinct pair with twice
+    the weight of a component with itself:
+    Q = i w (phi_a,x phi_b,x + phi_a,z phi_b,z)
+        + (1/2g) [(-i wa) phi_a D_b(phi_b) + (-i wb) phi_b D_a(phi_a)],
+    D(phi) = g phi_zz - w_c^2 phi_z, with particular solutions P cosh K (z + h) e^(i K x),
+    K = k_a,i + k_b,j, P = Q / (g K sinh Kh - w^2 cosh Kh); the paddle condition's
+    -(X_a phi_b,xx + X_b phi_a,xx)/2 less the particular solutions' phi_x, projected on the
+    free mode cosh k_w (z + h), gives the spurious free wave, and the stroke is what cancels
+    it.  With a = b the result is twice :class:`PistonSecondOrder`'s stroke
+    (tests/test_wavemaker.py).  ``ks``: the free wavenumbers at wa + wb if known.  Returns
+    the complex stroke amplitudes (n,), multiplying e^(-i w t).
+    """
+    wb = np.atleast_1d(np.asarray(wb, dtype=np.complex128))
+    kb = np.atleast_2d(kb)
+    Ab = np.atleast_2d(Ab)
+    Xb = np.atleast_1d(np.asarray(Xb, dtype=np.complex128))
+    w = (wa + wb).real
+    if ks is None:
+        ks = np.array([wavenumber(2 * math.pi / wi, h, g) for wi in w])
+
+    cha, sha = np.cosh(ka * h), np.sinh(ka * h)
+    chb, shb = np.cosh(kb * h), np.sinh(kb * h)
+    pa, pxa, pza, pzza = Aa * cha, 1j * ka * Aa * cha, ka * Aa * sha, ka * ka * Aa * cha
+    pb, pxb, pzb, pzzb = Ab * chb, 1j * kb * Ab * chb, kb * Ab * shb, kb * kb * Ab * chb
+    Da = g * pzza - wa * wa * pza
+    Db = g * pzzb - (wb * wb)[:, None] * pzb
+    Q = (1j * w[:, None, None] * (pxa[None, :, None] * pxb[:, None, :]
+                                  + pza[None, :, None] * pzb[:, None, :])
+         + (0.5 / g) * ((-1j * wa) * pa[None, :, None] * Db[:, None, :]
+                        + (-1j * wb)[:, None, None] * Da[None, :, None] * pb[:, None, :]))
+    K = ka[None, :, None] + kb[:, None, :]
+    # cosh and sinh of (k_a + k_b) h by the addition formulas: products, not transcendentals
+    chK = cha[None, :, None] * chb[:, None, :] + sha[None, :, None] * shb[:, None, :]
+    shK = sha[None, :, None] * chb[:, None, :] + cha[None, :, None] * shb[:, None, :]
+    w2 = (w * w)[:, None, None]
+    P = Q / (g * K * shK - w2 * chK)
+    chs, shs = np.cosh(ks * h), np.sinh(ks * h)
+
+    def overlap(k, ch, sh, kk, chk, shk):
+        # int_{-h}^0 cosh k (z + h) cosh kk (z + h) dz, as _cosh_overlap
+        return (k * sh * chk - kk * ch * shk) / (k * k - kk * kk)
+
+    c3, s3, k3 = chs[:, None, None], shs[:, None, None], ks[:, None, None]
+    c2, s2, k2 = chs[:, None], shs[:, None], ks[:, None]
+    left = (0.5 * (Xa * np.sum(kb * kb * Ab * overlap(kb, chb, shb, k2, c2, s2), axis=1)
+                   + Xb * np.sum(ka * ka * Aa * overlap(ka[None, :], cha[None, :], sha[None, :],
+                                                        k2, c2, s2), axis=1))
+            - np.sum(1j * K * P * overlap(K, chK, shK, k3, c3, s3), axis=(1, 2)))
+    norm = (2 * ks * h + 2 * shs * chs) / (4 * ks)
+    to_eta = 1j * w / g * chs / (1j * ks * norm)
+    spurious = to_eta * left
+    transfer = to_eta * (-1j * w) * shs / ks
+    return -spurious / transfer
 
 
 def ursell(H, T, h, g=G):
@@ -320,12 +414,19 @@ class IrregularPiston:
     [0, 2 pi) from ``numpy.random.default_rng(seed)``; each is generated by a stroke
     b_n = a_n / m1(k_n h) (Biesel's ratio m1 = H/S):
     X(t) = r(t) sum_n b_n cos(w_n t + phi_n), with the (1 - cos)/2 ramp r of
-    :class:`PistonSignal` over ``ramp`` s (default 2 Tp).  Linear theory only: the bound
-    second-order sub- and superharmonics are not corrected.  The record repeats after 1/df.
+    :class:`PistonSignal` over ``ramp`` s (default 2 Tp).  The record repeats after 1/df.
+
+    ``order = 2`` adds the second-order stroke that cancels the spurious free sub- and
+    superharmonic waves of every pair of components (:func:`second_order_pair_stroke`,
+    Schaeffer 1996, with ``modes`` evanescent modes), for the components whose amplitude is
+    at least ``cut`` of the largest.  The pair frequencies f_a + f_b and f_a - f_b fall on
+    the uniform grids 2 f_lo + (m + 1) df and m df, so the pairs are summed into one complex
+    amplitude per grid frequency (``sup``, ``sub``) and the stroke costs about three times
+    the first-order one to evaluate.
     """
 
     def __init__(self, Hs, Tp, h, gamma=3.3, seed=0, components=200, f_range=(0.5, 3.0),
-                 ramp=None, g=G):
+                 ramp=None, g=G, order=1, modes=20, cut=0.01):
         fp = 1.0 / Tp
         lo, hi = f_range[0] * fp, f_range[1] * fp
         df = (hi - lo) / components
@@ -340,7 +441,49 @@ class IrregularPiston:
         self.b = self.a / m1
         self.phase = np.random.default_rng(seed).uniform(0.0, 2 * math.pi, components)
         self.t_ramp = 2.0 * Tp if ramp is None else ramp
-        self.stroke = float(np.sum(np.abs(self.b)))
+        self.second = []  # (angular frequencies, complex stroke amplitudes) of the 2nd order
+        if order >= 2:
+            self.second = self._second_order(h, lo, df, modes, cut, g)
+        self.stroke = float(np.sum(np.abs(self.b))
+                            + sum(float(np.sum(np.abs(Y))) for _, Y in self.second))
+
+    def _second_order(self, h, lo, df, modes, cut, g):
+        """The summed second-order strokes on the sum and difference frequency grids.
+
+        The evanescent-mode sums converge like 1/M (the paddle's corner), so each pair is
+        computed with M/2 and M modes and extrapolated, 2 S(M) - S(M/2) (Richardson): at
+        M = 20 within 2 % of 400 modes for one component (tests/test_wavemaker.py).
+        """
+        use = np.flatnonzero(self.a >= cut * self.a.max())
+        X = self.b * np.exp(-1j * self.phase)  # b cos(w t + phi) = Re{X e^(-i w t)}
+        n_c = len(self.f)
+        total_sup = np.zeros(2 * n_c - 1, dtype=np.complex128)
+        total_sub = np.zeros(n_c, dtype=np.complex128)
+        w_sup = 2 * math.pi * (2 * lo + (np.arange(2 * n_c - 1) + 1) * df)
+        w_sub = 2 * math.pi * np.arange(n_c) * df
+        k_sup = np.array([wavenumber(2 * math.pi / w, h, g) for w in w_sup])
+        k_sub = np.array([wavenumber(2 * math.pi / w, h, g) if w > 0 else 0.0 for w in w_sub])
+        for m, weight in ((max(modes // 2, 1), -1.0), (modes, 2.0)):
+            modes_ = [piston_modes(self.omega[n], X[n], h, m, g) for n in use]
+            kall = np.array([q[0] for q in modes_])
+            Aall = np.array([q[1] for q in modes_])
+            for i, n in enumerate(use):
+                rest = slice(i, len(use))
+                plus = second_order_pair_stroke(self.omega[n], kall[i], Aall[i], X[n],
+                                                self.omega[use[rest]], kall[rest], Aall[rest],
+                                                X[use[rest]], h, g, ks=k_sup[n + use[rest]])
+                plus[0] *= 0.5  # a component with itself: half the weight of a distinct pair
+                np.add.at(total_sup, n + use[rest], weight * plus)
+                if i + 1 < len(use):
+                    # the higher components b against a conjugated: f_b - f_a > 0
+                    hi = slice(i + 1, len(use))
+                    minus = second_order_pair_stroke(
+                        -self.omega[n], -np.conj(kall[i]), np.conj(Aall[i]), np.conj(X[n]),
+                        self.omega[use[hi]], kall[hi], Aall[hi], X[use[hi]], h, g,
+                        ks=k_sub[use[hi] - n])
+                    np.add.at(total_sub, use[hi] - n, weight * minus)
+        keep_sup, keep_sub = np.abs(total_sup) > 0, np.abs(total_sub) > 0
+        return [(w_sup[keep_sup], total_sup[keep_sup]), (w_sub[keep_sub], total_sub[keep_sub])]
 
     def eta_linear(self, t):
         """The target elevation at the paddle, sum a_n cos(w_n t + phi_n) (no ramp)."""
@@ -354,29 +497,57 @@ class IrregularPiston:
         f = float(np.dot(self.b, c))
         df = float(-np.dot(self.b * self.omega, s_))
         d2f = float(-np.dot(self.b * self.omega ** 2, c))
+        for w, Y in self.second:
+            # Re{Y e^(-i w t)} = Yr cos w t + Yi sin w t
+            c2, s2 = np.cos(w * t), np.sin(w * t)
+            f += float(np.dot(Y.real, c2) + np.dot(Y.imag, s2))
+            df += float(np.dot(w * Y.imag, c2) - np.dot(w * Y.real, s2))
+            d2f -= float(np.dot(w * w * Y.real, c2) + np.dot(w * w * Y.imag, s2))
         return ramped(t, self.t_ramp, f, df, d2f)
 
 
 class AbsorbingPiston:
     """Active absorption: the target stroke plus a correction that cancels reflected waves.
 
-    A wave gauge at distance ``x_gauge`` in front of the paddle measures eta; the reflected
-    part there is eta_R = eta - eta_G, eta_G the wave the paddle itself radiates, seen at the
-    gauge x_gauge / c after the paddle made it (c = w/k): the target's linear first harmonic
-    eta_T = a r(t - x_gauge/c) cos(w t - k x_gauge) (a = m1 A1, in phase with the paddle
-    velocity at the paddle) plus the correction's own wave U_c(t - x_gauge/c) / G.  The
-    reflected wave reaches the paddle x_gauge / c later, where the paddle adds the velocity
-    that radiates a wave cancelling it, U_c = -G eta_R(0, t), G = w / m1(kh): at
+    The reflected wave eta_R is measured at a wave gauge a distance ``x_gauge`` in front of
+    the paddle; it reaches the paddle x_gauge / c later (c = w/k), where the paddle adds the
+    velocity that radiates a wave cancelling it, U_c = -G eta_R(0, t), G = w / m1(kh): at
     the design frequency the transfer function of the piston itself (Biesel), so the paddle
     absorbs that frequency fully, and for kh -> 0 the shallow-water gain sqrt(g/h) of
-    Schaffer and Klopman's (2000) depth-averaged scheme.  A leak -X_c/tau (tau = 5 T) keeps
-    the correction's displacement X_c from drifting.  :meth:`update` is called with every
-    gauge sample; in between U_c is held, X_c grows linearly and the correction adds no
-    acceleration.  Only the first harmonic is targeted (the second-order bound waves of the
-    measured eta pass into eta_R).
+    Schaffer and Klopman's (2000) depth-averaged scheme.  eta_R comes from one of two
+    estimates (docs/model.md, Wavemaker):
+
+    * one gauge (``x_far`` None; ``absorption = "linear"``): eta_R = eta - eta_G, eta_G the
+      wave the paddle radiates by linear theory, seen at the gauge x_gauge / c after the
+      paddle made it: the target's first harmonic a r(t - x_gauge/c) cos(w t - k x_gauge)
+      (a = m1 A1, in phase with the paddle velocity at the paddle), the correction's own
+      wave U_c(t - x_gauge/c) / G, and the evanescent modes of both motions,
+      E(x_gauge) (r(t) A1 sin w t + X_c(t)) (:func:`piston_evanescent_elevation`).  Any
+      difference between the flume's generated wave and linear theory is read as
+      reflection.
+    * two gauges (``x_far`` the second, farther one; ``absorption = "separation"``): the
+      incident and reflected waves are separated in the time domain at the design
+      frequency, eta_R(x1, t) = [eta_2(t - T/4) - eta_1(t - T/4 - tau)] / (2 sin k dx)
+      (dx = x_far - x_gauge, tau = dx / c; the two-gauge identity
+      R = (c_2 - c_1 e^(i k dx)) i / (2 sin k dx) with each factor e^(i theta) a delay
+      theta / w), after the evanescent part E(x_p) X_1(t) of the paddle's first-harmonic
+      motion is taken off each gauge.  This needs no model of the generated wave, only the
+      propagation between the gauges.
+
+    A second-order band-pass at the design frequency (unit gain and no phase shift there)
+    filters eta_R, and a leak -X_c/tau (tau = 5 T) keeps the correction's displacement X_c
+    from drifting.  :meth:`update` is called with every gauge sample and sets the commanded
+    velocity ``Vc``; the paddle's correction velocity V follows it through a first-order
+    lag, dV/dt = (Vc - V) / t_s with t_s = T/100, solved exactly between samples, so the
+    correction has a velocity, a displacement and an acceleration that belong together (the
+    ghosts' pressure carries the wall's acceleration; docs/model.md, Solid walls) and the
+    acceleration stays bounded whatever the step.  The lag's phase and gain at the design
+    frequency are compensated: the commanded velocity reads eta_R atan(w t_s)/w later than
+    the plain delay and is scaled by sqrt(1 + (w t_s)^2).  Only the first harmonic is
+    targeted (the second-order bound waves pass the band-pass's skirts).
     """
 
-    def __init__(self, target, T, h, x_gauge, g=G, leak_periods=5.0):
+    def __init__(self, target, T, h, x_gauge, g=G, leak_periods=5.0, x_far=None):
         self.target = target
         self.k = wavenumber(T, h, g)
         self.omega = 2 * math.pi / T
@@ -385,43 +556,95 @@ class AbsorbingPiston:
         self.a = m1 * target.A1
         self.x_gauge = x_gauge
         self.delay = x_gauge * self.k / self.omega
+        self.evanescent = piston_evanescent_elevation(self.omega, h, x_gauge, g=g)
+        self.x_far = x_far
+        if x_far is not None:
+            span = x_far - x_gauge
+            self.sin_kd = math.sin(self.k * span)
+            self.lag_far = span * self.k / self.omega
+            self.evanescent_far = piston_evanescent_elevation(self.omega, h, x_far, g=g)
         self.T = T
         self.tau = leak_periods * T
         self.stroke = 2.0 * target.stroke  # a fully reflected wave needs as much again
         self.Xc = self.Vc = self.t_ref = 0.0
+        self.V0 = 0.0  # the correction's velocity at t_ref
+        self.t_s = T / 100.0  # its lag behind the commanded Vc
+        ws = self.omega * self.t_s
+        self.lead, self.lag_gain = math.atan(ws) / self.omega, math.hypot(1.0, ws)
         self.hist_t, self.hist_r = [], []
-        self.vc_t, self.vc = [], []  # the held correction velocities and when they began
+        self.hist_e1, self.hist_e2 = [], []  # separation: the gauges less their evanescent part
+        self.vc_t, self.vc = [], []  # the correction's velocity at the sample times
         self.q = 2.0  # quality factor of the band-pass on eta_R
         self.bp = [0.0, 0.0, 0.0, 0.0]  # its memory: x[n-1], x[n-2], y[n-1], y[n-2]
 
     def _vc_at(self, t):
-        """The correction velocity that was held at time t (0 before the first)."""
-        i = int(np.searchsorted(self.vc_t, t, side="right")) - 1
-        return self.vc[i] if i >= 0 else 0.0
+        """The correction's velocity at time t (between samples linearly; 0 before the first)."""
+        if not self.vc_t or t < self.vc_t[0]:
+            return 0.0
+        return float(np.interp(t, self.vc_t, self.vc))
 
     def eta_target(self, t):
+        """The target's first harmonic at the gauge, progressive and evanescent (linear)."""
         r, _, _ = start_ramp(t - self.delay, self.target.t_ramp)
-        return self.a * r * math.cos(self.omega * t - self.k * self.x_gauge)
+        return (self.a * r * math.cos(self.omega * t - self.k * self.x_gauge)
+                + self.evanescent * self._x1_target(t))
+
+    def _x1_target(self, t):
+        r, _, _ = start_ramp(t, self.target.t_ramp)
+        return r * self.target.A1 * math.sin(self.omega * t)
 
     def update(self, t_now, t_sample, eta):
-        """Take a gauge sample ``eta`` of time ``t_sample``; the new correction velocity
-        holds from ``t_now`` (the state the next step starts from)."""
-        self.Xc += self.Vc * (t_now - self.t_ref)
+        """Take a gauge sample ``eta`` of time ``t_sample`` (one value, or the near and far
+        gauges' pair with ``x_far``); the new correction velocity holds from ``t_now`` (the
+        state the next step starts from)."""
+        xc_sample = self._xc(t_sample)
+        self.Xc, self.V0, _ = self._correction(t_now)
         self.t_ref = t_now
-        generated = self.eta_target(t_sample) + self._vc_at(t_sample - self.delay) / self.gain
         step = t_sample - self.hist_t[-1] if self.hist_t else 0.0
         self.hist_t.append(t_sample)
-        self.hist_r.append(self._band_pass(eta - generated, step))
-        horizon = t_sample - self.delay - self.T
+        if self.x_far is None:
+            generated = (self.eta_target(t_sample) + self._vc_at(t_sample - self.delay) / self.gain
+                         + self.evanescent * xc_sample)
+            eta_r = float(np.atleast_1d(eta)[0]) - generated
+            back = self.delay + self.T
+        else:
+            e1, e2 = (float(v) for v in eta)
+            x1 = self._x1_target(t_sample) + xc_sample
+            self.hist_e1.append(e1 - self.evanescent * x1)
+            self.hist_e2.append(e2 - self.evanescent_far * x1)
+            ta = t_sample - 0.25 * self.T
+            tb = ta - self.lag_far
+            eta_r = 0.0
+            if tb >= self.hist_t[0]:
+                eta_r = (float(np.interp(ta, self.hist_t, self.hist_e2))
+                         - float(np.interp(tb, self.hist_t, self.hist_e1))) / (2.0 * self.sin_kd)
+            back = self.delay + 1.25 * self.T + self.lag_far
+        self.hist_r.append(self._band_pass(eta_r, step))
+        horizon = t_sample - back
         while len(self.hist_t) > 2 and self.hist_t[1] < horizon:
             del self.hist_t[0], self.hist_r[0]
-        while len(self.vc_t) > 2 and self.vc_t[1] < horizon:
+            if self.x_far is not None:
+                del self.hist_e1[0], self.hist_e2[0]
+        while len(self.vc_t) > 2 and self.vc_t[1] < t_sample - self.delay - self.T:
             del self.vc_t[0], self.vc[0]
-        at = t_sample - self.delay
+        # the lag's compensation, and half a sample for holding Vc over the next step
+        # Vc holds from t_now for about one more step: aim at that step's middle
+        at = min(t_now - self.delay + self.lead + 0.5 * max(step, 0.0), t_sample)
         r_paddle = float(np.interp(at, self.hist_t, self.hist_r)) if at >= self.hist_t[0] else 0.0
-        self.Vc = -self.gain * r_paddle - self.Xc / self.tau
+        self.Vc = -self.lag_gain * self.gain * r_paddle - self.Xc / self.tau
         self.vc_t.append(t_now)
-        self.vc.append(self.Vc)
+        self.vc.append(self.V0)
+
+    def _correction(self, t):
+        """(X_c, V, dV/dt) at time t: V relaxes to the held Vc with time constant t_s."""
+        s_ = t - self.t_ref
+        e = math.exp(-s_ / self.t_s)
+        gap = self.V0 - self.Vc
+        return (self.Xc + self.Vc * s_ + gap * self.t_s * (1.0 - e), self.Vc + gap * e,
+                -gap * e / self.t_s)
+
+    def _xc(self, t):
+        return self._correction(t)[0]
 
     def _band_pass(self, x, step):
         """Second-order band-pass centred on the design frequency (unit gain and no phase
@@ -441,16 +664,21 @@ class AbsorbingPiston:
     def __call__(self, t):
         """(X, U, A) of the paddle: the target's plus the correction's."""
         X, U, A = self.target(t)
-        return X + self.Xc + self.Vc * (t - self.t_ref), U + self.Vc, A
+        Xc, Vc, Ac = self._correction(t)
+        return X + Xc, U + Vc, A + Ac
 
     def state(self):
-        return {"Xc": self.Xc, "Vc": self.Vc, "t_ref": self.t_ref, "hist_t": list(self.hist_t),
-                "hist_r": list(self.hist_r), "vc_t": list(self.vc_t), "vc": list(self.vc),
+        return {"Xc": self.Xc, "Vc": self.Vc, "V0": self.V0,
+                "t_ref": self.t_ref, "hist_t": list(self.hist_t),
+                "hist_r": list(self.hist_r), "hist_e1": list(self.hist_e1),
+                "hist_e2": list(self.hist_e2), "vc_t": list(self.vc_t), "vc": list(self.vc),
                 "bp": list(self.bp)}
 
     def set_state(self, st):
         self.Xc, self.Vc, self.t_ref = st["Xc"], st["Vc"], st["t_ref"]
+        self.V0 = st.get("V0", st["Vc"])
         self.hist_t, self.hist_r = list(st["hist_t"]), list(st["hist_r"])
+        self.hist_e1, self.hist_e2 = list(st.get("hist_e1", [])), list(st.get("hist_e2", []))
         self.vc_t, self.vc = list(st["vc_t"]), list(st["vc"])
         self.bp = list(st["bp"])
 

@@ -143,44 +143,121 @@ def test_irregular_run_writes_the_generated_spectrum(tmp_path):
 
 
 # ---------------------------------------------------------------------------- absorption
+def _drive_absorber(ab, target, gauges, ar, phi, t_end=10.0, dt=1e-3):
+    """Feed an absorber synthetic gauge records as a run does (sampled at the start of each
+    step, the command in force from its end).  ``gauges(t, xc, own)`` gives the records at
+    t from the correction's displacement xc and its own wave own(x).  Returns the largest
+    error of the correction's actual velocity, mid-step, against -G a_r cos(w t + phi)
+    after 6 s (past the band-pass's transient: Q = 2, e-folding 0.5 s), over G a_r (or,
+    for a_r = 0, the largest correction velocity over the target's velocity amplitude)."""
+    w, G = ab.omega, ab.gain
+    errs = []
+    for n in range(int(t_end / dt)):
+        t = n * dt
+
+        def own(x):
+            return ab._vc_at(t - x * ab.k / w) / G
+
+        ab.update(t + dt, t, gauges(t, ab._xc(t), own))
+        tm = t + 1.5 * dt
+        if tm > 6.0:
+            errs.append(ab(tm)[1] - target(tm)[1] + G * ar * np.cos(w * tm + phi))
+    scale = G * ar if ar > 0 else w * target.A1
+    return np.max(np.abs(errs)) / scale
+
+
 def test_absorbing_piston_answers_a_reflected_wave_with_the_cancelling_velocity():
     """A gauge 0.3 m in front of the paddle sees the target's first harmonic, the wave the
-    correction itself radiates (its velocity x_g/c earlier, over G), and a wave going back
-    to the paddle, a_r cos(w t + k x_g + phi).  Once the reflected wave's travel time has
-    passed and the band-pass on eta_R has settled, the correction velocity is
-    -G a_r cos(w t + phi) (the reflected wave at the paddle, times G = w / m1), within the
-    1e-3 of linear interpolation between 10 ms samples; with the target alone it stays 0."""
-    from psph.waves import AbsorbingPiston, PistonSignal, biesel_ratio, wavenumber
+    correction itself radiates (its velocity x_g/c earlier, over G), the evanescent modes of
+    the paddle's first-harmonic motion, and a wave going back to the paddle,
+    a_r cos(w t + k x_g + phi).  Sampled every 1 ms as a run does, the paddle's correction
+    velocity (after its lag, compensated at the design frequency) is -G a_r cos(w t + phi)
+    (the reflected wave at the paddle, times G = w / m1) within 1 %; with the target alone
+    it stays under 1e-3 of the target's velocity."""
+    from psph.waves import AbsorbingPiston, PistonSignal
     T, h, xg, ar, phi = 0.8, 0.54, 0.3, 0.004, 0.7
     target = PistonSignal(0.02, T, h, order=1)
-    k, w = wavenumber(T, h), 2 * np.pi / T
-    G = w / biesel_ratio(k * h)
-    quiet = AbsorbingPiston(target, T, h, xg, leak_periods=1e12)
-    loud = AbsorbingPiston(target, T, h, xg, leak_periods=1e12)
-    errs = []
-    for n in range(1, 1000):
-        t = 0.01 * n
-        eta_t = quiet.eta_target(t)
-        quiet.update(t, t, eta_t)
-        own = loud._vc_at(t - loud.delay) / G
-        loud.update(t, t, eta_t + own + ar * np.cos(w * t + k * xg + phi))
-        if t > 5.0:  # past the band-pass filter's transient (Q = 2: e-folding 0.5 s)
-            errs.append(loud.Vc + G * ar * np.cos(w * t + phi))
-        assert abs(quiet.Vc) < 1e-15
-    assert np.max(np.abs(errs)) < 1e-3 * G * ar
-    X, U, A = loud(10.0)
-    Xt, Ut, At = target(10.0)
-    assert U == pytest.approx(Ut + loud.Vc) and A == At
+    for amp, tol in ((ar, 0.01), (0.0, 1e-3)):
+        ab = AbsorbingPiston(target, T, h, xg, leak_periods=1e12)
+        k, w = ab.k, ab.omega
+
+        def gauges(t, xc, own):
+            return [ab.eta_target(t) + own(xg) + ab.evanescent * xc
+                    + amp * np.cos(w * t + k * xg + phi)]
+
+        assert _drive_absorber(ab, target, gauges, amp, phi) < tol
 
 
-def test_absorbing_run_restarts_bitwise(tmp_path):
-    """The absorber's state (correction, held velocity, the reflected-wave history) is in
-    the checkpoint: stopped at step 40 and restarted to 80 gives bitwise the particles of an
-    uninterrupted 80-step run."""
+def test_absorber_correction_has_consistent_kinematics():
+    """Between gauge samples the correction's velocity relaxes to the commanded one (a
+    first-order lag, solved exactly), so X, U and A of the paddle belong together (U = dX/dt,
+    A = dU/dt to round-off of the difference quotients) and U is continuous across updates:
+    the ghosts' pressure, which carries A, sees the correction's acceleration."""
+    from psph.waves import AbsorbingPiston, PistonSignal
+    T, h = 0.8, 0.54
+    target = PistonSignal(0.02, T, h, order=1)
+    ab = AbsorbingPiston(target, T, h, 0.3, x_far=0.5)
+    dt = 1.5e-3
+    rng = np.random.default_rng(2)
+    t = 0.0
+    for n in range(400):
+        ab.update(t + dt, t, rng.normal(0, 0.01, 2))
+        t += dt
+        for s_ in (0.2 * dt, 0.5 * dt, 0.9 * dt):
+            e = 1e-7
+            X0, U0, A0 = ab(t + s_)
+            Xt, Ut, At = target(t + s_)
+            assert (ab(t + s_ + e)[0] - ab(t + s_ - e)[0]) / (2 * e) == pytest.approx(U0, abs=1e-7)
+            assert (ab(t + s_ + e)[1] - ab(t + s_ - e)[1]) / (2 * e) == pytest.approx(A0, rel=1e-4, abs=1e-4)
+        before = ab(t + dt)[1]
+        ab.update(t + dt, t, rng.normal(0, 0.01, 2))
+        assert ab(t + dt)[1] == pytest.approx(before, abs=1e-12)
+        t += dt
+
+
+def test_separating_absorber_needs_no_model_of_the_generated_wave():
+    """Two gauges 0.3 m and 0.5 m in front of the paddle see an incident wave that is NOT
+    linear theory's (8 % larger and 0.3 rad late, as a flume's generation may be), the
+    correction's own wave, the evanescent modes of the paddle's first-harmonic motion and a
+    reflected wave a_r cos(w t + k x + phi).  With ``x_far`` the absorber separates them:
+    the correction velocity is -G a_r cos(w t + phi) within 1 %, and with no reflected wave
+    it stays under 1e-3 of the target's velocity.  The one-gauge absorber, on the same
+    records without a reflected wave, answers the generation error with a correction of
+    over 5 % of the target's velocity."""
+    from psph.waves import AbsorbingPiston, PistonSignal, biesel_ratio
+    T, h, x1, x2, ar, phi = 0.8, 0.54, 0.3, 0.5, 0.004, 0.7
+    target = PistonSignal(0.02, T, h, order=1)
+
+    def drive(amp, x_far):
+        ab = AbsorbingPiston(target, T, h, x1, leak_periods=1e12, x_far=x_far)
+        k, w = ab.k, ab.omega
+        a_gen = 1.08 * biesel_ratio(k * h) * target.A1
+        ev = {x1: ab.evanescent, x2: getattr(ab, "evanescent_far", 0.0)}
+
+        def gauges(t, xc, own):
+            x1_motion = target.A1 * np.sin(w * t) + xc
+            out = [a_gen * np.cos(w * t - k * xp - 0.3) + own(xp) + ev[xp] * x1_motion
+                   + amp * np.cos(w * t + k * xp + phi) for xp in (x1, x2)]
+            return out if x_far is not None else out[:1]
+
+        return _drive_absorber(ab, target, gauges, amp, phi)
+
+    assert drive(ar, x2) < 0.01
+    assert drive(0.0, x2) < 1e-3
+    assert drive(0.0, None) > 0.05
+
+
+@pytest.mark.parametrize("mode", ["linear", "separation"])
+def test_absorbing_run_restarts_bitwise(tmp_path, mode):
+    """The absorber's state (correction, held velocity, the reflected-wave and gauge
+    histories) is in the checkpoint: stopped at step 40 and restarted to 80 gives bitwise
+    the particles of an uninterrupted 80-step run, for both absorbers."""
     import h5py
     sets = ["numerics.dx=0.027", "time.t_end=10", "output.particles=false",
             "output.gauge_dt=0", "gauge.5={type=\"wave\", name=\"wg_paddle\", x=0.3}",
-            "wavemaker.absorption=linear", "wavemaker.absorption_gauge=wg_paddle"]
+            "gauge.4={type=\"wave\", name=\"wg_far\", x=0.5}",
+            f"wavemaker.absorption={mode}", "wavemaker.absorption_gauge=wg_paddle",
+            "wavemaker.absorption_gauge_far=wg_far"]
 
     def run(out, steps, restart=None):
         argv = ["run", "vertical_breakwater_small", "--out", str(out)]
@@ -201,23 +278,151 @@ def test_absorbing_run_restarts_bitwise(tmp_path):
             assert np.array_equal(a[k][...], b[k][...]), k
 
 
+@pytest.mark.parametrize("far, expect", [
+    ("0.2", "not farther from the paddle than absorption_gauge"),
+    ("0.8", "allowed: |sin(k span)| >= 0.3"),
+    ("", "wavemaker.absorption_gauge_far = '': must name a [[gauge]] of type 'wave'")])
+def test_separation_gauges_are_checked(tmp_path, capsys, far, expect):
+    """The far gauge must be farther than the near one, and not near a multiple of half a
+    wavelength (0.50 m at T = 0.8 s, d = 0.54 m) from it: 0.5 m apart is refused."""
+    sets = ["gauge.5={type=\"wave\", name=\"wg_paddle\", x=0.3}",
+            "wavemaker.absorption=separation", "wavemaker.absorption_gauge=wg_paddle"]
+    if far:
+        sets += [f"gauge.4={{type=\"wave\", name=\"wg_far\", x={far}}}",
+                 "wavemaker.absorption_gauge_far=wg_far"]
+    argv = ["check", "vertical_breakwater_small"]
+    for s_ in sets:
+        argv += ["--set", s_]
+    assert cli.main(argv) != 0
+    err = capsys.readouterr().err
+    assert expect in err and "Traceback" not in err
+
+
 def test_paddle_reflection_recovers_a_known_re_reflection():
-    """Synthetic gauges: a generated wave a_g, then after the far end's reflection a_r
-    comes back, the paddle re-reflects K_p a_r: paddle_reflection finds K_p = 0.08 within
-    1e-6, and 1 for a paddle that reflects everything."""
+    """Synthetic gauges: a generated wave a_g; after the far end's reflection comes back,
+    the paddle re-reflects R = K_p e^(0.7 i) of it one round trip (gauges to paddle and
+    back at c_g) later.  With a steady reflected wave paddle_reflection finds K_p within
+    1e-6, both for a good absorber (0.08) and a paddle that reflects everything (1).  When
+    the reflected amplitude beats by +-50 % over 12 s (as in a resonating flume) the
+    window fits smear the envelope over their 1.6 s and K_p comes back within 3 %
+    (measured: 2.5 % at 0.08, 0.6 % at 1; half that at a 24 s beat)."""
     from psph import analysis
-    from psph.waves import wavenumber
+    from psph.waves import group_velocity, wavenumber
     T, d = 0.8, 0.54
     k, w = wavenumber(T, d), 2 * np.pi / T
     x = np.array([0.5, 0.62, 0.8])
+    lag = 2 * x.mean() / group_velocity(T, d)
     t = np.arange(0.0, 40.0, 0.01)
-    for K in (0.08, 1.0):
-        ag, ar, ph = 0.01, 0.009, 0.4
-        late = t > 20.0
-        ci = ag + late * K * ar * np.exp(1j * 1.1)
-        cr = late * ar * np.exp(1j * ph)
-        eta = np.array([np.real((ci * np.exp(1j * k * xp) + cr * np.exp(-1j * k * xp))
-                                * np.exp(-1j * w * t)) for xp in x])
-        res = analysis.paddle_reflection(t, eta, x, T, d, before=(2, 18), after=(22, 40))
-        assert res["K_p"] == pytest.approx(K, rel=1e-6)
-        assert res["a_generated"] == pytest.approx(ag, rel=1e-9)
+    for beat_depth, tol in ((0.0, 1e-6), (0.5, 0.03)):
+        def reflected(t):
+            return ((t > 10.0) * 0.009 * np.exp(0.4j)
+                    * (1 + beat_depth * np.sin(2 * np.pi * (t - 10.0) / 12.0)))
+
+        for K in (0.08, 1.0):
+            ag = 0.01
+            ci = ag + K * np.exp(0.7j) * reflected(t - lag)
+            cr = reflected(t)
+            eta = np.array([np.real((ci * np.exp(1j * k * xp) + cr * np.exp(-1j * k * xp))
+                                    * np.exp(-1j * w * t)) for xp in x])
+            res = analysis.paddle_reflection(t, eta, x, T, d, before=(2, 9), after=(14, 40))
+            assert res["K_p"] == pytest.approx(K, rel=tol)
+            assert res["a_generated"] == pytest.approx(ag, rel=1e-9)
+
+
+def test_evanescent_elevation_is_the_closed_form_sum_and_vanishes_in_shallow_water():
+    """E(x) = sum 2 (1 - cos 2 kap h) / (2 kap h + sin 2 kap h) e^(-kap x) (the cos/sin
+    analogue of Biesel's ratio, Dean and Dalrymple 1991 section 6.2); 0.2654 at 0.3 m for
+    the small breakwater's wave (T = 0.8 s, d = 0.54 m), 0.13 of the progressive m1 there;
+    a long wave (kh = 0.1) has under 1 % of m1 at x = h."""
+    from psph.waves import (biesel_ratio, evanescent_wavenumbers, piston_evanescent_elevation,
+                            wavenumber)
+    T, h = 0.8, 0.54
+    w = 2 * np.pi / T
+    kap = evanescent_wavenumbers(w, h, 200)
+    for x in (0.0, 0.1, 0.3):
+        closed = np.sum(2 * (1 - np.cos(2 * kap * h)) / (2 * kap * h + np.sin(2 * kap * h))
+                        * np.exp(-kap * x))
+        assert piston_evanescent_elevation(w, h, x) == pytest.approx(closed, rel=1e-12)
+    m1 = biesel_ratio(wavenumber(T, h) * h)
+    assert piston_evanescent_elevation(w, h, 0.3) / m1 == pytest.approx(0.135, abs=0.002)
+    T_long = 2 * np.pi / (0.1 / h * np.sqrt(9.81 * h))  # kh = 0.1 roughly
+    w_long = 2 * np.pi / T_long
+    m1_long = biesel_ratio(wavenumber(T_long, h) * h)
+    assert abs(piston_evanescent_elevation(w_long, h, h)) < 0.01 * m1_long
+
+
+@pytest.mark.parametrize("on_bins, tol", [(True, 1e-6), (False, 0.02)])
+def test_incident_reflected_spectrum_recovers_a_known_reflection(on_bins, tol):
+    """A JONSWAP sea (Hs = 0.05 m, Tp = 1.2 s, d = 0.4 m) plus its reflection with K_r = 0.3
+    and random phases, at three gauges 0.2 m and 0.5 m apart (Mansard and Funke's spacing
+    for Lp = 1.94 m): the per-frequency separation gives K_r = 0.3 and the incident Hm0
+    = 4 sqrt(m0_I) = Hs.  On components that fall on the transform's bins both come back to
+    round-off; on the IrregularPiston's own grid (off the bins, so each leaks into its
+    neighbours) within 2 %, over 0.7-2 fp, where the kept bins hold over 95 % of the energy."""
+    from psph import analysis
+    from psph.waves import IrregularPiston, wavenumber
+    Hs, Tp, d = 0.05, 1.2, 0.4
+    t = np.arange(0.0, 300.0, 0.05)
+    sea = IrregularPiston(Hs, Tp, d, seed=3, components=300, f_range=(0.7, 2.0))
+    f = sea.f
+    if on_bins:
+        f = np.round(sea.f * 300.0) / 300.0  # whole cycles in the record
+    k = np.array([wavenumber(1.0 / fn, d) for fn in f])
+    psi = np.random.default_rng(5).uniform(0, 2 * np.pi, len(f))
+    x = np.array([3.67, 3.87, 4.17])
+    w = 2 * np.pi * f
+    eta = np.array([np.sum(sea.a * np.cos(np.outer(t, w) - k * xp + sea.phase)
+                           + 0.3 * sea.a * np.cos(np.outer(t, w) + k * xp + psi), axis=1)
+                    for xp in x])
+    fp = 1.0 / Tp
+    res = analysis.incident_reflected_spectrum(t, eta, x, d, f_band=(0.7 * fp, 2.0 * fp))
+    assert res["kept"] > 0.95
+    assert res["K_r"] == pytest.approx(0.3, rel=tol)
+    ok = np.isfinite(res["S_i"]) & (res["f"] >= 0.7 * fp) & (res["f"] <= 2.0 * fp)
+    df = res["f"][1] - res["f"][0]
+    m0 = np.sum(res["S_i"][ok]) * df / res["kept"]
+    assert 4 * np.sqrt(m0) == pytest.approx(Hs, rel=max(tol, 0.02) if not on_bins else 1e-3)
+
+
+def test_pair_stroke_of_a_component_with_itself_is_the_regular_wave_theory():
+    """second_order_pair_stroke is the cross-term code: for a pair (a, a) it must give twice
+    PistonSecondOrder's stroke (written separately, for one frequency and its own products),
+    to round-off with the same modes, in deep, intermediate and shallow water; and it is
+    symmetric in the two components."""
+    from psph.waves import PistonSecondOrder, piston_modes, second_order_pair_stroke
+    for T, h, H in ((0.8, 0.54, 0.02), (1.6, 0.3, 0.04), (3.0, 0.3, 0.02)):
+        ref = PistonSecondOrder(H, T, h, modes=60)
+        w, X = 2 * np.pi / T, 1j * ref.A1
+        k, A = piston_modes(w, X, h, 60)
+        st = second_order_pair_stroke(w, k, A, X, [w], k[None], A[None], [X], h)
+        assert 0.5 * st[0] == pytest.approx(ref.stroke, rel=1e-10)
+        w2, X2 = 1.2 * w, 0.7 * np.exp(0.3j) * ref.A1
+        k2, A2 = piston_modes(w2, X2, h, 60)
+        ab = second_order_pair_stroke(w, k, A, X, [w2], k2[None], A2[None], [X2], h)
+        ba = second_order_pair_stroke(w2, k2, A2, X2, [w], k[None], A[None], [X], h)
+        assert ab[0] == pytest.approx(ba[0], rel=1e-10)
+
+
+def test_second_order_irregular_stroke():
+    """irregular_order = 2: a one-component sea's superharmonic stroke is the regular wave's
+    (PistonSecondOrder with 400 modes) within 1e-3 (Richardson over 10 and 20 modes); a
+    40-component sea's stroke has exact derivatives and puts its second-order content on
+    the sum and difference grids."""
+    from psph.waves import IrregularPiston, PistonSecondOrder
+    one = IrregularPiston(0.05, 1.2, 0.4, components=1, f_range=(0.999, 1.001), order=2)
+    ref = PistonSecondOrder(2 * one.a[0], 1.0 / one.f[0], 0.4, modes=400)
+    X = one.b[0] * np.exp(-1j * one.phase[0])
+    (w_sup, Y_sup), (w_sub, Y_sub) = one.second
+    assert w_sup[0] == pytest.approx(2 * one.omega[0]) and len(w_sub) == 0
+    assert Y_sup[0] == pytest.approx(ref.stroke * (X / (1j * ref.A1)) ** 2, rel=1e-3)
+    sea = IrregularPiston(0.05, 1.2, 0.4, seed=2, components=40, order=2)
+    first = IrregularPiston(0.05, 1.2, 0.4, seed=2, components=40, order=1)
+    (w_sup, _), (w_sub, _) = sea.second
+    m = w_sub / (2 * np.pi * sea.df)
+    assert np.allclose(np.diff(w_sup) / (2 * np.pi), sea.df) and np.allclose(m, np.round(m))
+    for t in (1.0, 7.3, 30.0):
+        e = 1e-5
+        X0, U0, A0 = sea(t)
+        assert (sea(t + e)[0] - sea(t - e)[0]) / (2 * e) == pytest.approx(U0, rel=1e-6, abs=1e-9)
+        assert (sea(t + e)[1] - sea(t - e)[1]) / (2 * e) == pytest.approx(A0, rel=1e-5, abs=1e-8)
+        assert X0 != first(t)[0]
