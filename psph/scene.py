@@ -261,6 +261,10 @@ SCHEMA = {
                                            "the paddle, that measures the elevation"),
         "absorption_gauge_far": (_str, "", "", "separation: the second wave [[gauge]], farther "
                                                "from the paddle than absorption_gauge"),
+        "absorption_gain": (_num(0.0, 1.0, lo_open=True), 1.0, "",
+                            "absorption: the share of the reflected wave the paddle cancels: its "
+                            "own reflection coefficient when held still (1 in theory; "
+                            "docs/validation/wavemaker.md measures it)"),
         "hs": (_num(0.0), 0.0, "m", "irregular: significant height Hm0 of the target spectrum"),
         "tp": (_num(0.0), 0.0, "s", "irregular: peak period"),
         "gamma": (_num(1.0, 20.0), 3.3, "", "irregular: JONSWAP peak enhancement (1: Pierson-Moskowitz)"),

@@ -51,6 +51,7 @@ class SimulationError(RuntimeError):
 _HASH_FREE = {"time": ("t_end", "max_steps"), "numerics": ("escape",)}
 _HASH_NEUTRAL = {("wavemaker", "gain"): 1.0, ("wavemaker", "second_order"): "madsen",
                  ("wavemaker", "irregular_order"): 1, ("wavemaker", "absorption_gauge_far"): "",
+                 ("wavemaker", "absorption_gain"): 1.0,
                  ("wavemaker", "file"): "", ("wavemaker", "absorption"): "none",
                  ("wavemaker", "absorption_gauge"): "", ("wavemaker", "hs"): 0.0,
                  ("wavemaker", "tp"): 0.0, ("wavemaker", "gamma"): 3.3, ("wavemaker", "seed"): 0,
@@ -275,7 +276,7 @@ class Simulation:
                             and g["name"] == wm["absorption_gauge_far"]), None)
                 self.piston = self.absorber = AbsorbingPiston(
                     self.piston, wm["period"], scene["water"]["depth"], gauge["x"] - face,
-                    g=self.g, x_far=far)
+                    g=self.g, x_far=far, share=wm["absorption_gain"])
         self.piston_x = 0.0
         stroke = self.piston.stroke if self.piston is not None else 0.0
         self.boundaries = Boundaries(self.solids, self.wet_box, self.dx, self.h,

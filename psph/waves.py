@@ -534,6 +534,10 @@ class AbsorbingPiston:
       motion is taken off each gauge.  This needs no model of the generated wave, only the
       propagation between the gauges.
 
+    ``share`` scales the cancelling velocity: a paddle that, held still, reflects only
+    K_s of an incoming wave (the flume's own losses at the wall) is cancelled by
+    U_c = -K_s G eta_R (``wavemaker.absorption_gain``).
+
     A second-order band-pass at the design frequency (unit gain and no phase shift there)
     filters eta_R, and a leak -X_c/tau (tau = 5 T) keeps the correction's displacement X_c
     from drifting.  :meth:`update` is called with every gauge sample and sets the commanded
@@ -547,12 +551,13 @@ class AbsorbingPiston:
     targeted (the second-order bound waves pass the band-pass's skirts).
     """
 
-    def __init__(self, target, T, h, x_gauge, g=G, leak_periods=5.0, x_far=None):
+    def __init__(self, target, T, h, x_gauge, g=G, leak_periods=5.0, x_far=None, share=1.0):
         self.target = target
         self.k = wavenumber(T, h, g)
         self.omega = 2 * math.pi / T
         m1 = biesel_ratio(self.k * h)
         self.gain = self.omega / m1
+        self.share = share
         self.a = m1 * target.A1
         self.x_gauge = x_gauge
         self.delay = x_gauge * self.k / self.omega
@@ -631,7 +636,7 @@ class AbsorbingPiston:
         # Vc holds from t_now for about one more step: aim at that step's middle
         at = min(t_now - self.delay + self.lead + 0.5 * max(step, 0.0), t_sample)
         r_paddle = float(np.interp(at, self.hist_t, self.hist_r)) if at >= self.hist_t[0] else 0.0
-        self.Vc = -self.lag_gain * self.gain * r_paddle - self.Xc / self.tau
+        self.Vc = -self.share * self.lag_gain * self.gain * r_paddle - self.Xc / self.tau
         self.vc_t.append(t_now)
         self.vc.append(self.V0)
 

@@ -426,3 +426,25 @@ def test_second_order_irregular_stroke():
         assert (sea(t + e)[0] - sea(t - e)[0]) / (2 * e) == pytest.approx(U0, rel=1e-6, abs=1e-9)
         assert (sea(t + e)[1] - sea(t - e)[1]) / (2 * e) == pytest.approx(A0, rel=1e-5, abs=1e-8)
         assert X0 != first(t)[0]
+
+
+def test_absorption_gain_cancels_that_share_of_the_reflected_wave():
+    """absorption_gain = K_s: a paddle that held still reflects K_s of an incoming wave is
+    cancelled by U_c = -K_s G eta_R; the separating absorber's correction velocity is
+    -0.8 G a_r cos(w t + phi) within 1 % for K_s = 0.8, and a gain above 1 is refused."""
+    from psph.waves import AbsorbingPiston, PistonSignal, biesel_ratio
+    T, h, x1, x2, ar, phi = 0.8, 0.54, 0.3, 0.5, 0.004, 0.7
+    target = PistonSignal(0.02, T, h, order=1)
+    ab = AbsorbingPiston(target, T, h, x1, leak_periods=1e12, x_far=x2, share=0.8)
+    k, w = ab.k, ab.omega
+    a_gen = biesel_ratio(k * h) * target.A1
+
+    def gauges(t, xc, own):
+        x1_motion = target.A1 * np.sin(w * t) + xc
+        return [a_gen * np.cos(w * t - k * xp) + own(xp) + ev * x1_motion
+                + ar * np.cos(w * t + k * xp + phi)
+                for xp, ev in ((x1, ab.evanescent), (x2, ab.evanescent_far))]
+
+    assert _drive_absorber(ab, target, gauges, 0.8 * ar, phi) < 0.01
+    assert cli.main(["check", "vertical_breakwater_small", "--set",
+                     "wavemaker.absorption_gain=1.5"]) != 0
