@@ -49,6 +49,9 @@ def scene_file():
     raw["time"]["t_end"] = PERIODS * T
     raw["numerics"]["dx"] = 2.0 / 74  # d/20
     raw["output"]["particles"] = False
+    # the rigid paddle's flume resonates (2 m = 2 L) until, at 11.4 s, a particle flies over
+    # the wall: removed and counted (summary.json) so that the run goes on
+    raw["numerics"]["escape"] = "remove"
     raw["output"]["progress_s"] = 120.0
     RUNS.mkdir(parents=True, exist_ok=True)
     path = RUNS / "scene.toml"
