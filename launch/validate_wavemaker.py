@@ -105,10 +105,14 @@ def regular_report(plt):
         drift = float(np.max(np.abs(amps[late] / a_clean[0] - 1.0)))
         x = np.array([GAUGES[n] for n in ("wg_a", "wg_b", "wg_c")])
         eta = np.array([cols[f"{n}:eta"] for n in ("wg_a", "wg_b", "wg_c")])
+        # a run that failed is analysed up to where it stopped
         refl = analysis.paddle_reflection(t, eta, x, T, d, before=(2.5, 5.0),
-                                          after=(9.5, PERIODS * T))
+                                          after=(9.5, min(PERIODS * T, float(t[-1]))))
         results[name] = {"status": summ["status"], "wall_s": summ["wall_s"],
                          "escaped": summ.get("escaped", 0),
+                         "run": ("completed" if summ["status"] == "completed" else
+                                 f"{summ['failure']['cause']} at t = {summ['failure']['t']:.1f} s"
+                                 if summ.get("failure") else summ["status"]),
                          "a_clean": float(a_clean[0]), "max_drift": drift,
                          "drift_windows": list(zip(centres.tolist(), (amps / a_clean[0]).tolist())),
                          **refl}
@@ -144,11 +148,13 @@ def regular_report(plt):
              "from the paddle (t = 9.5 s).", "",
              "| paddle | wall dp first harmonic, clean window (Pa) | largest drift after 9.5 s "
              "(2-period windows) | K_p at the design frequency | fit residual | generated a (m) "
-             "| wall K_r after | escaped | wall s |", "|---|---|---|---|---|---|---|---|---|"]
+             "| wall K_r after | escaped | run | wall s |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for name, r in results.items():
         lines.append(f"| {name} | {r['a_clean']:.1f} | {100 * r['max_drift']:.1f} % | "
                      f"{r['K_p']:.3f} | {r['fit_residual']:.3f} | {r['a_generated']:.4f} | "
-                     f"{r['K_wall_after']:.3f} | {r['escaped']} | {r['wall_s']:.0f} |")
+                     f"{r['K_wall_after']:.3f} | {r['escaped']} | {r['run']} | "
+                     f"{r['wall_s']:.0f} |")
     lines += ["", "K_p from three gauges at x = 0.5, 0.62, 0.8 m "
               "(`psph.analysis.paddle_reflection`): the generated wave's complex amplitude c_g "
               "from 2.5-5 s (before the wall's reflection reaches the gauges), then in "
