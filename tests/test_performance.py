@@ -92,12 +92,14 @@ def test_dry_ghosts_left_out_change_nothing(monkeypatch, diffusion):
 
 
 @pytest.mark.parametrize("kernel", ["gaussian", "wendland"])
-def test_the_variant_without_xsph_is_bitwise_xsph_zero(kernel):
+def test_the_variant_without_xsph_matches_xsph_zero(kernel):
     """A scene with numerics.xsph = 0 runs the rate kernel compiled without the XSPH sums
-    (eps_xsph None); its rates are those of the general kernel given eps_X = 0.0: to the bit
-    with the Gaussian, whose W the force needs anyway; within round-off with Wendland, whose
-    unneeded W the compiler drops and then schedules the rest differently (fastmath).  They
-    differ from a nonzero eps_X (so the variant is the one that ran)."""
+    (eps_xsph None); its rates are those of the general kernel given eps_X = 0.0 within
+    round-off: the compiler drops the unneeded sums and then schedules the rest differently
+    (fastmath reassociation).  With numba 0.68.1 / llvmlite 0.50 that is 3e-14 of each
+    rate's largest value with the Gaussian and 5e-14 with Wendland (older versions gave the
+    Gaussian to the bit, which this test once asserted).  They differ from a nonzero eps_X
+    (so the variant is the one that ran)."""
     _, scene = load("hydrostatic", ["numerics.dx=0.04", "numerics.xsph=0",
                                     f"numerics.kernel={kernel}"])
     sim = simulation.Simulation(scene)
@@ -119,12 +121,10 @@ def test_the_variant_without_xsph_is_bitwise_xsph_zero(kernel):
         return np.concatenate([vx, vz, ax, az, drho])  # the order of psph.rhs.Rates
 
     zero = general(0.0)
-    if kernel == "gaussian":
-        assert np.array_equal(skipped, zero)
-    else:
-        # 1e-12 of each rate's largest value: reassociation of about 50 terms (measured 5e-14)
-        for a, b in zip(np.split(skipped, 5), np.split(zero, 5)):
-            assert np.max(np.abs(a - b)) <= 1e-12 * np.max(np.abs(b))
+    worst = [float(np.max(np.abs(a - b)) / np.max(np.abs(b)))
+             for a, b in zip(np.split(skipped, 5), np.split(zero, 5))]
+    # 1e-12 of each rate's largest value: reassociation of about 50 terms
+    assert max(worst) <= 1e-12
     assert not np.array_equal(skipped, general(0.25))
 
 
