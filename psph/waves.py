@@ -140,13 +140,8 @@ class PistonSecondOrder:
         k2 = wavenumber(T / 2.0, h, g)
         self.k, self.k2 = k, k2
         self.A1 = 0.5 * H / biesel_ratio(k * h)
-        kj = np.concatenate([[complex(k)], 1j * evanescent_wavenumbers(w, h, modes, g)])
         X1 = 1j * self.A1                       # A1 sin wt = Re{i A1 e^(-i w t)}
-        U1 = -1j * w * X1
-        # first-order mode amplitudes: the uniform paddle velocity projected on each
-        # eigenmode, whose norm is int cosh^2 k_j (z + h) dz
-        norm = (2 * kj * h + np.sinh(2 * kj * h)) / (4 * kj)
-        A = U1 * (np.sinh(kj * h) / kj) / (1j * kj * norm)
+        kj, A = piston_modes(w, X1, h, modes, g)
         ch, sh = np.cosh(kj * h), np.sinh(kj * h)
         phi, phi_x, phi_z, phi_zz = A * ch, 1j * kj * A * ch, kj * A * sh, kj * kj * A * ch
         # the 2w part of a product of two first-order fields is half their complex product;
