@@ -618,3 +618,81 @@ def incident_reflected_spectrum(t, eta, x, depth, f_band=None, g=9.81):
     kept = float(np.sum(S_mean[ok]) / np.sum(S_mean[band])) if np.sum(S_mean[band]) > 0 else 0.0
     return {"f": f, "S_i": S_i, "S_r": S_r, "K_r": math.sqrt(m0_r / m0_i) if m0_i > 0 else float("nan"),
             "K_r_f": K_f, "kept": kept}
+
+
+def wall_reflection(t, eta, x, x_wall, period, depth, after, window_periods=2, g=9.81):
+    """Reflection coefficient of a wall at its gauges' distance, from wave gauges at ``x``
+    in front of it (a regular wave).
+
+    In windows of ``window_periods`` periods stepped by one period over ``after`` (t0, t1),
+    each window's incident and reflected complex amplitudes c_i(t_n), c_r(t_n) come from
+    :func:`incident_reflected`.  A reflected wave seen at the gauges at t_n was incident
+    there one round trip to the wall earlier, lag = 2 (x_wall - mean x) / c_g, so each
+    window's ratio K_n = |c_r(t_n)| / |c_i(t_n - lag)| (c_i linearly interpolated between
+    window centres) holds in a flume whose incident wave still grows or beats, where the
+    same window's |c_r| / |c_i| does not.  K_n includes the loss over the round trip's
+    2 (x_wall - mean x) of propagation.
+
+    Returns a dict: ``K`` (mean of K_n), ``K_se`` (its standard error), ``K_windows`` (the
+    K_n), ``times`` (their t_n), ``round_trip`` (m) and ``a_incident`` (mean |c_i| over
+    the windows used, m).
+    """
+    from .waves import group_velocity
+    t = np.asarray(t)
+    eta = np.asarray(eta)
+    x = np.asarray(x, dtype=np.float64)
+    trip = 2.0 * (x_wall - float(np.mean(x)))
+    lag = trip / group_velocity(period, depth, g)
+    ci, cr, tc = [], [], []
+    t0 = after[0] - lag
+    while t0 + window_periods * period <= after[1] + 1e-9:
+        sel = (t >= t0) & (t < t0 + window_periods * period)
+        if sel.sum() >= 8:
+            fit = incident_reflected(t[sel], eta[:, sel], x, period, depth, g)
+            ci.append(abs(fit["c_i"]))
+            cr.append(abs(fit["c_r"]))
+            tc.append(t0 + 0.5 * window_periods * period)
+        t0 += period
+    ci, cr, tc = np.array(ci), np.array(cr), np.array(tc)
+    use = (tc >= after[0] + 0.5 * window_periods * period) & (tc - lag >= tc[0]) \
+        if len(tc) else tc > 0
+    if use.sum() < 2:
+        nan = float("nan")
+        return {"K": nan, "K_se": nan, "K_windows": np.array([]), "times": np.array([]),
+                "round_trip": trip, "a_incident": nan}
+    earlier = np.interp(tc[use] - lag, tc, ci)
+    K = cr[use] / earlier
+    return {"K": float(np.mean(K)), "K_se": float(np.std(K, ddof=1) / math.sqrt(len(K))),
+            "K_windows": K, "times": tc[use], "round_trip": trip,
+            "a_incident": float(np.mean(earlier))}
+
+
+def transfer_gain(t, eta, eta_ref, bands):
+    """Gain of a record against a reference record of the same times, band by band.
+
+    With E(f), L(f) the transforms of the record and of the reference (uniform samples),
+    the gain over a band is the least-squares factor of E on L there,
+    sum Re(E conj L) / sum |L|^2, and the coherence |sum E conj L| / sqrt(sum |E|^2
+    sum |L|^2) says how much of the record the reference explains (1: all of it, up to
+    that factor).  Against the linear prediction of an irregular sea at a gauge
+    (:meth:`psph.waves.IrregularPiston.eta_linear`) the gain is the share of each band's
+    amplitude that was generated and kept, phase by phase, free of the sampling scatter
+    of a short record's spectrum.  Returns ``(gains, coherences)``, one per band (NaN for
+    a band without reference energy).
+    """
+    E = np.fft.rfft(np.asarray(eta, dtype=np.float64) - np.mean(eta))
+    L = np.fft.rfft(np.asarray(eta_ref, dtype=np.float64) - np.mean(eta_ref))
+    n = len(eta)
+    f = np.fft.rfftfreq(n, (t[-1] - t[0]) / max(n - 1, 1))
+    gains, coh = [], []
+    for lo, hi in bands:
+        b = (f >= lo) & (f < hi)
+        ll = float(np.sum(np.abs(L[b]) ** 2))
+        if ll <= 0.0:
+            gains.append(float("nan"))
+            coh.append(float("nan"))
+            continue
+        cross = np.sum(E[b] * np.conj(L[b]))
+        gains.append(float(cross.real / ll))
+        coh.append(float(abs(cross) / math.sqrt(ll * float(np.sum(np.abs(E[b]) ** 2)))))
+    return np.array(gains), np.array(coh)

@@ -432,8 +432,8 @@ class IrregularPiston:
         self.S *= (Hs * Hs / 16.0) / np.sum(self.S * df)
         self.a = np.sqrt(2.0 * self.S * df)
         self.omega = 2 * math.pi * self.f
-        m1 = np.array([biesel_ratio(wavenumber(1.0 / fn, h, g) * h) for fn in self.f])
-        self.b = self.a / m1
+        self.k = np.array([wavenumber(1.0 / fn, h, g) for fn in self.f])
+        self.b = self.a / np.array([biesel_ratio(kn * h) for kn in self.k])
         self.phase = np.random.default_rng(seed).uniform(0.0, 2 * math.pi, components)
         self.t_ramp = 2.0 * Tp if ramp is None else ramp
         self.second = []  # (angular frequencies, complex stroke amplitudes) of the 2nd order
@@ -480,10 +480,16 @@ class IrregularPiston:
         keep_sup, keep_sub = np.abs(total_sup) > 0, np.abs(total_sub) > 0
         return [(w_sup[keep_sup], total_sup[keep_sup]), (w_sub[keep_sub], total_sub[keep_sub])]
 
-    def eta_linear(self, t):
-        """The target elevation at the paddle, sum a_n cos(w_n t + phi_n) (no ramp)."""
+    def eta_linear(self, t, x=0.0):
+        """The target sea's first-order progressive elevation at ``x`` (m from the paddle):
+        sum a_n cos(w_n t + phi_n + pi/2 - k_n x), no ramp, evanescent modes left out.
+
+        A piston's far-field wave is in phase with its velocity, U = -b w sin(w t + phi),
+        hence the pi/2 against the stroke b cos(w t + phi).
+        """
         t = np.asarray(t, dtype=np.float64)[..., None]
-        return np.sum(self.a * np.cos(self.omega * t + self.phase), axis=-1)
+        return np.sum(self.a * np.cos(self.omega * t + self.phase + 0.5 * math.pi
+                                      - self.k * x), axis=-1)
 
     def __call__(self, t):
         """(X, U, A): displacement, velocity, acceleration of the piston at time t."""

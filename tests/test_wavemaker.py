@@ -448,3 +448,70 @@ def test_absorption_gain_cancels_that_share_of_the_reflected_wave():
     assert _drive_absorber(ab, target, gauges, 0.8 * ar, phi) < 0.01
     assert cli.main(["check", "vertical_breakwater_small", "--set",
                      "wavemaker.absorption_gain=1.5"]) != 0
+
+
+def test_wall_reflection_recovers_a_known_coefficient_while_the_incident_wave_grows():
+    """Synthetic gauges 0.8-1.1 m in front of a wall: the incident amplitude grows by 30 %
+    over 10 s (a flume still filling in) and the wall sends back K = 0.9 e^(1.1 i) of it
+    one round trip (2 x 0.96 m at c_g) later.  wall_reflection's lagged ratio finds K
+    within 0.5 % (the window fits smear the growth over 1.6 s; measured 0.1 %), where the
+    same window's |c_r| / |c_i| is 8 % off."""
+    from psph import analysis
+    from psph.waves import group_velocity, wavenumber
+    T, d, K = 0.8, 0.54, 0.9
+    k, w = wavenumber(T, d), 2 * np.pi / T
+    x = np.array([2.9, 3.02, 3.2])
+    x_wall = 4.0
+    lag = 2 * (x_wall - x.mean()) / group_velocity(T, d)
+    t = np.arange(0.0, 20.0, 0.01)
+
+    def incident(t):
+        return 0.01 * (1 + 0.3 * np.clip((t - 5.0) / 10.0, 0.0, 1.0)) * np.exp(0.3j)
+
+    ci = incident(t)
+    cr = K * np.exp(1.1j) * incident(t - lag)
+    eta = np.array([np.real((ci * np.exp(1j * k * xp) + cr * np.exp(-1j * k * xp))
+                            * np.exp(-1j * w * t)) for xp in x])
+    res = analysis.wall_reflection(t, eta, x, x_wall, T, d, after=(8.0, 14.0))
+    assert res["K"] == pytest.approx(K, rel=5e-3)
+    assert res["round_trip"] == pytest.approx(2 * (x_wall - x.mean()))
+    same = analysis.incident_reflected(t[(t >= 8) & (t < 14)], eta[:, (t >= 8) & (t < 14)],
+                                       x, T, d)["K_r"]
+    assert abs(same / K - 1) > 0.05
+
+
+def test_linear_sea_prediction_is_the_pistons_wave_in_phase_with_its_velocity():
+    """eta_linear at the paddle is each component's Biesel wave m1 b cos(w t + phi + pi/2),
+    in phase with the piston velocity -b w sin(w t + phi); at x it is that wave k x later in
+    phase (one component: eta(t, x) = eta(t - x / c, 0))."""
+    from psph.waves import IrregularPiston, biesel_ratio
+    ip = IrregularPiston(0.05, 1.2, 0.4, seed=2, components=30)
+    t = np.linspace(10.0, 20.0, 501)
+    m1 = np.array([biesel_ratio(k * 0.4) for k in ip.k])
+    u = -(ip.b * ip.omega) * np.sin(np.outer(t, ip.omega) + ip.phase)
+    assert np.allclose(ip.eta_linear(t), u @ (m1 / ip.omega), rtol=0, atol=1e-12)
+    one = IrregularPiston(0.05, 1.2, 0.4, seed=2, components=1)
+    c = one.omega[0] / one.k[0]
+    assert np.allclose(one.eta_linear(t, 1.3), one.eta_linear(t - 1.3 / c), rtol=0, atol=1e-12)
+
+
+def test_transfer_gain_finds_each_bands_factor_and_its_coherence():
+    """A record that is 0.8 of the reference's 0.5-0.7 Hz part, all of its 0.9-1.1 Hz part
+    plus as much uncorrelated energy, and nothing of its 1.3-1.5 Hz part: gains 0.8 (to
+    1e-9: whole cycles in the record), about 1 (the uncorrelated part's projection on 40
+    components scatters it) and 0; coherences 1 and about 1/sqrt 2."""
+    from psph import analysis
+    t = np.arange(0.0, 200.0, 0.02)
+
+    def band(lo, hi, n, seed):
+        r = np.random.default_rng(seed)
+        f = np.arange(lo, hi, 1 / 200.0)[:n]
+        return np.sum(np.cos(2 * np.pi * np.outer(t, f) + r.uniform(0, 2 * np.pi, len(f))), axis=1)
+
+    a, b, c = band(0.5, 0.7, 40, 1), band(0.9, 1.1, 40, 2), band(1.3, 1.5, 40, 3)
+    noise = band(0.9, 1.1, 40, 5)
+    rec = 0.8 * a + b + noise
+    G, C = analysis.transfer_gain(t, rec, a + b + c, [(0.5, 0.7), (0.9, 1.1), (1.3, 1.5)])
+    assert G[0] == pytest.approx(0.8, abs=1e-9) and C[0] == pytest.approx(1.0, abs=1e-9)
+    assert G[1] == pytest.approx(1.0, abs=0.25) and 0.5 < C[1] < 0.9
+    assert abs(G[2]) < 1e-9
