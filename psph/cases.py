@@ -3,9 +3,12 @@
 Each builder returns a *raw* scene (the TOML structure as a dict) for
 :func:`psph.scene.resolve`; tests and ``launch/validate_walls.py`` run them.  All are closed
 tanks of still water (or a standing wave) whose exact answer is hydrostatic: p = rho0 g (d - z)
-on every wetted face, the water at rest.
+on every wetted face, the water at rest; :func:`reflection_flume` is a wave flume whose
+wall's reflection is measured (docs/validation/reflection.md).
 """
 import math
+
+import numpy as np
 
 WALL = 0.15  # wall thickness of the tanks (m), more than the support at the dx used here
 
@@ -266,3 +269,122 @@ def caisson_tank(dx=0.4 / 30, front_thickness=0.03, t_end=2.0, diffusion="AN", h
                        "front_thickness": front_thickness}],
         "output": {"gauge_dt": 0.02},
     }
+
+
+# wave gauges of the reflection flume: three near the paddle (a), three 0.8-1.1 m off the wall (b)
+REFLECTION_GAUGES = {"a": (0.9, 1.02, 1.2), "b": (2.9, 3.02, 3.2)}
+
+
+def reflection_flume(name, d_over_dx=20, length=4.0, t_end=17.0, overrides=None):
+    """``vertical_breakwater_small``'s paddle, wave (H = 0.02 m, T = 0.8 s, d = 0.54 m) and
+    wall, the wall moved to ``length`` m so that the wall's reflection can be measured
+    before the paddle's re-reflection comes back (docs/validation/reflection.md).
+
+    Wave gauges ``a1-3`` and ``b1-3`` at :data:`REFLECTION_GAUGES` and ``wall`` 0.01 m off
+    the wall; dx = d / ``d_over_dx``; ``overrides`` ({key: value} of ``[numerics]``) change
+    the scene's numerics (HY, the wall flagged a structure).  Returns the raw scene.
+    """
+    from . import scene as scenes
+    _, sc = scenes.load("vertical_breakwater_small")
+    raw = scenes.as_raw(sc)
+    raw["fluid"][0]["x"] = [0.0, length]
+    for s in raw["solid"]:
+        if s["name"] == "floor":
+            s["x"] = [-0.6, length + 0.25]
+        if s["name"] == "breakwater":
+            s["x"] = [length, length + 0.25]
+    raw["gauge"] = [{"type": "point", "name": "wall:front:z0.93", "x": length, "z": 0.5022}]
+    for group, xs in REFLECTION_GAUGES.items():
+        raw["gauge"] += [{"type": "wave", "name": f"{group}{i + 1}", "x": x}
+                         for i, x in enumerate(xs)]
+    raw["gauge"].append({"type": "wave", "name": "wall", "x": length - 0.01})
+    raw["time"]["t_end"] = t_end
+    raw["numerics"]["dx"] = sc["water"]["depth"] / d_over_dx
+    raw["numerics"].update(overrides or {})
+    raw["output"]["particles"] = False
+    raw["output"]["progress_s"] = 60.0
+    raw["scene"]["name"] = "reflection_" + name
+    return raw
+
+
+def reflection_budget(t, cols, period, depth, length=4.0, near_window=(4.0, 8.8),
+                      after=(10.4, 16.8)):
+    """Where a reflection flume's wave is lost: on the way, or at the wall.
+
+    The near group's (a) incident amplitude a_near over ``near_window`` (only the generated wave
+    has passed it) and, at the far group, the lagged reflection K = |c_r(t)| / |c_i(t - lag)|
+    over ``after`` (:func:`psph.analysis.wall_reflection`) with the incident amplitude
+    a_far it used.  The wave's spatial decay rate between the groups,
+    kappa = ln(a_near / a_far) / (mean x_far - mean x_near), then takes the round trip's
+    share off K: K_wall = K exp(kappa round_trip), what the wall itself reflects if the
+    reflected wave decays as the incident one does.  Returns a dict of these.
+    """
+    from .analysis import incident_reflected, wall_reflection
+    near, far = (np.asarray(REFLECTION_GAUGES[g]) for g in ("a", "b"))
+    sel = (t >= near_window[0]) & (t <= near_window[1])
+    eta_n = np.array([cols[f"a{i + 1}:eta"] for i in range(len(near))])
+    a_near = incident_reflected(t[sel], eta_n[:, sel], near, period, depth)["a_i"]
+    eta_f = np.array([cols[f"b{i + 1}:eta"] for i in range(len(far))])
+    refl = wall_reflection(t, eta_f, far, length, period, depth, after)
+    kappa = math.log(a_near / refl["a_incident"]) / (far.mean() - near.mean())
+    return {"a_near": a_near, "a_far": refl["a_incident"], "decay_per_m": kappa,
+            "K": refl["K"], "K_se": refl["K_se"], "round_trip": refl["round_trip"],
+            "K_wall": refl["K"] * math.exp(kappa * refl["round_trip"]),
+            "windows": len(refl["K_windows"])}
+
+
+def standing_wave_decay(mode, d_over_dx=20, diffusion="AN", structure_walls=False,
+                        alpha=0.002, depth=0.54, wavelength=1.0, periods=10):
+    """Decay of a closed tank's standing wave of mode ``mode`` and wavelength ``wavelength``
+    (tank length mode x wavelength / 2), the reflection flume's wave (docs/validation/
+    reflection.md).
+
+    Same wavelength, depth and numerics for every mode, so the bulk loses the same per
+    unit time while each wall reflection's share of the rate goes as 1 / mode: if the walls
+    lost a fraction of each wave, the shorter tank would decay faster.  HY needs
+    ``structure_walls`` (every wall flagged a structure) to differ from AN.  The decay rate
+    gamma and omega come from a damped cosine fitted to the centre of mass after half a
+    period.  Returns a dict ``gamma``, ``omega``, ``omega_linear``, ``two_nu_k2`` (the
+    artificial viscosity's share, docs/oracles.md section 3), ``wall_s``.
+    """
+    import time
+
+    from . import scene as scenes
+    from .analysis import fit_damped_cosine
+    from .simulation import Simulation, run_loop
+    _, sc = scenes.load("standing_wave")
+    raw = scenes.as_raw(sc)
+    ell = mode * wavelength / 2
+    raw["water"]["depth"] = depth
+    raw["initial"].update({"mode": mode, "tank": [0.0, ell], "amplitude": 0.01})
+    raw["fluid"][0].update({"x": [0.0, ell], "z": [0.0, depth]})
+    for s in raw["solid"]:
+        if s["name"] == "floor":
+            s["x"] = [-0.1, ell + 0.1]
+        if s["name"] == "left":
+            s["z"] = [-0.1, depth + 0.36]
+        if s["name"] == "right":
+            s["x"], s["z"] = [ell, ell + 0.1], [-0.1, depth + 0.36]
+        s["structure"] = bool(structure_walls)
+    raw["gauge"] = []
+    raw["numerics"].update({"dx": depth / d_over_dx, "alpha": alpha, "diffusion": diffusion})
+    k = 2 * math.pi / wavelength
+    omega0 = math.sqrt(sc["physics"]["g"] * k * math.tanh(k * depth))
+    raw["time"]["t_end"] = periods * 2 * math.pi / omega0
+    raw["scene"]["name"] = f"standing_wave_mode{mode}"
+    sc = scenes.resolve(raw)
+    sim = Simulation(sc)
+    ts, xc = [], []
+
+    def on_gauges(t, _p):
+        ts.append(t)
+        xc.append(float(np.sum(sim.m * sim.x) / np.sum(sim.m)))
+
+    t0 = time.perf_counter()
+    run_loop(sim, sc["time"]["t_end"], on_gauges=on_gauges, gauge_dt=0.01)
+    ts, xc = np.array(ts), np.array(xc)
+    keep = ts > math.pi / omega0
+    fit = fit_damped_cosine(ts[keep], xc[keep] - xc[keep].mean(), omega0)
+    nu = alpha * sim.h * sim.c0 / 8.0
+    return {"gamma": fit["gamma"], "omega": fit["omega"], "omega_linear": omega0,
+            "two_nu_k2": 2 * nu * k * k, "wall_s": time.perf_counter() - t0}

@@ -358,3 +358,31 @@ def test_piston_holds_its_free_surface_corner_in_the_paper_s_flume(tmp_path):
     assert summ["status"] == "completed" and summ["t_end"] >= 9.5 - 1e-9
     assert summ["wall_returns"] == 0 and summ["particles_inside_solids"] == 0
     assert summ["wall_contacts"] > 0
+
+
+def test_reflection_budget_separates_the_walls_loss_from_the_propagations():
+    """Synthetic reflection flume: the wave decays by kappa = 4 % per metre both ways and
+    the wall sends back K_wall = 0.9 e^(0.5 i), the train starting with a one-period ramp
+    at the paddle.  reflection_budget finds kappa within 2 % of itself and K_wall within
+    0.5 % (measured 1.3 % and 0.06 %: the gauge groups' 0.3 m span sees the decay as a
+    small misfit of the two-wave fit)."""
+    from psph import cases
+    from psph.waves import group_velocity, wavenumber
+    T, d, L, kappa, K_w = 0.8, 0.54, 4.0, 0.04, 0.9 * np.exp(0.5j)
+    k, w, cg = wavenumber(T, d), 2 * np.pi / T, group_velocity(T, d)
+    t = np.arange(0.0, 17.0, 0.01)
+
+    def ramp(s):
+        return np.clip(s / T, 0.0, 1.0)
+
+    cols = {}
+    for group, xs in cases.REFLECTION_GAUGES.items():
+        for i, x in enumerate(xs):
+            ci = 0.01 * np.exp(-kappa * x) * ramp(t - x / cg)
+            cr = K_w * 0.01 * np.exp(-kappa * (2 * L - x)) * ramp(t - (2 * L - x) / cg)
+            cols[f"{group}{i + 1}:eta"] = np.real(
+                (ci * np.exp(1j * k * x) + cr * np.exp(-1j * k * x)) * np.exp(-1j * w * t))
+    b = cases.reflection_budget(t, cols, T, d, length=L)
+    assert b["decay_per_m"] == pytest.approx(kappa, rel=0.02)
+    assert b["K_wall"] == pytest.approx(abs(K_w), rel=5e-3)
+    assert b["K"] < 0.95 * abs(K_w)
