@@ -30,10 +30,14 @@ FLUMES = {
     "d20an": ("AN, d/20", 20, {"diffusion": "AN"}),
     "d20ramp": ("HY, d/20, ramp 4 R", 20, {"hy_ramp_width": round(4 * R20, 6)}),
     "d20mo": ("HY, d/20, MO zone 3 R", 20, {"hy_mo_width": round(3 * R20, 6)}),
+    "d20particle": ("HY, d/20, hy_blend = particle", 20, {"hy_blend": "particle"}),
 }
-# (label, mode, diffusion, walls flagged structures)
-TANKS = [("AN, l = L/2", 1, "AN", False), ("AN, l = 3L/2", 3, "AN", False),
-         ("HY (walls structures), l = L/2", 1, "HY", True), ("MO, l = L/2", 1, "MO", False)]
+# (label, mode, diffusion, walls flagged structures, numerics overrides)
+TANKS = [("AN, l = L/2", 1, "AN", False, {}), ("AN, l = 3L/2", 3, "AN", False, {}),
+         ("HY (walls structures), l = L/2", 1, "HY", True, {}),
+         ("HY (walls structures), particle blend, l = L/2", 1, "HY", True,
+          {"hy_blend": "particle"}),
+         ("MO, l = L/2", 1, "MO", False, {})]
 
 
 def run():
@@ -51,7 +55,7 @@ def run():
                 continue
         run_scene(str(path), out=str(RUNS / name))
     tanks = [dict(label=lab, mode=m, diffusion=dif, **cases.standing_wave_decay(
-        m, 20, dif, structure_walls=st)) for lab, m, dif, st in TANKS]
+        m, 20, dif, structure_walls=st, overrides=over)) for lab, m, dif, st, over in TANKS]
     (RUNS / "tanks.json").write_text(json.dumps(tanks, indent=2) + "\n")
 
 

@@ -334,7 +334,7 @@ def reflection_budget(t, cols, period, depth, length=4.0, near_window=(4.0, 8.8)
 
 
 def standing_wave_decay(mode, d_over_dx=20, diffusion="AN", structure_walls=False,
-                        alpha=0.002, depth=0.54, wavelength=1.0, periods=10):
+                        alpha=0.002, depth=0.54, wavelength=1.0, periods=10, overrides=None):
     """Decay of a closed tank's standing wave of mode ``mode`` and wavelength ``wavelength``
     (tank length mode x wavelength / 2), the reflection flume's wave (docs/validation/
     reflection.md).
@@ -342,7 +342,8 @@ def standing_wave_decay(mode, d_over_dx=20, diffusion="AN", structure_walls=Fals
     Same wavelength, depth and numerics for every mode, so the bulk loses the same per
     unit time while each wall reflection's share of the rate goes as 1 / mode: if the walls
     lost a fraction of each wave, the shorter tank would decay faster.  HY needs
-    ``structure_walls`` (every wall flagged a structure) to differ from AN.  The decay rate
+    ``structure_walls`` (every wall flagged a structure) to differ from AN; ``overrides``
+    ({key: value} of ``[numerics]``) change the rest of the numerics.  The decay rate
     gamma and omega come from a damped cosine fitted to the centre of mass after half a
     period.  Returns a dict ``gamma``, ``omega``, ``omega_linear``, ``two_nu_k2`` (the
     artificial viscosity's share, docs/oracles.md section 3), ``wall_s``.
@@ -367,7 +368,8 @@ def standing_wave_decay(mode, d_over_dx=20, diffusion="AN", structure_walls=Fals
             s["x"], s["z"] = [ell, ell + 0.1], [-0.1, depth + 0.36]
         s["structure"] = bool(structure_walls)
     raw["gauge"] = []
-    raw["numerics"].update({"dx": depth / d_over_dx, "alpha": alpha, "diffusion": diffusion})
+    raw["numerics"].update({"dx": depth / d_over_dx, "alpha": alpha, "diffusion": diffusion,
+                            **(overrides or {})})
     k = 2 * math.pi / wavelength
     omega0 = math.sqrt(sc["physics"]["g"] * k * math.tanh(k * depth))
     raw["time"]["t_end"] = periods * 2 * math.pi / omega0

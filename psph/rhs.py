@@ -67,6 +67,8 @@ class RightHandSide:
         self.mode = kdiff.FORMULATIONS[self.formulation]
         self.delta = num["delta"]
         self.delta_fe = num["delta_fe"]
+        # HY weighing beta at the particle (beta_i (G_i + G_j)) needs G at every source
+        self.particle_blend = self.formulation == "HY" and num["hy_blend"] == "particle"
         self.dt_max = scene["time"]["dt_max"]
         self.kernel = KERNELS[num["kernel"]]
         self.reach = support_radius(self.kernel, self.h)
@@ -261,7 +263,7 @@ class RightHandSide:
             kdiff.renormalised_gradient(own, b["nbr_start"], b["nbr"], *args)
             nfh = nf + len(s["beta_halo"])  # owned + halo: the ghosts are numbered after
             rest = s["inv"][np.concatenate([np.arange(nf, nfh), nfh + b["wet_ghosts"]])]
-            qk = np.sort(rest[sbeta[rest] > 0])
+            qk = np.sort(rest if self.particle_blend else rest[sbeta[rest] > 0])
             nbr_start, nbr = pair_list(s["x"][qk], s["z"][qk], scell[qk], s["x"], s["z"],
                                        self.reach, s["grid"][2], s["cell_start"])
             kdiff.renormalised_gradient(qk, nbr_start, nbr, *args)
@@ -274,12 +276,14 @@ class RightHandSide:
             coef = self.delta_fe * self.c0
         b = s["binning"]
         src = np.empty((nall, 6))
-        kdiff.diffusion_sources(s["x"], s["z"], s["rho"], s["p"], s["V"], sbeta, sgx, sgz,
+        # the particle blend's table carries G_j itself; the gather multiplies by beta_i
+        kdiff.diffusion_sources(s["x"], s["z"], s["rho"], s["p"], s["V"],
+                                np.ones(nall) if self.particle_blend else sbeta, sgx, sgz,
                                 self.mode, src)
         kdiff.diffusion_rate(x, z, rho, s["fluid_p"], beta, s["cell_of"][:nf],
                              b["nbr_start"], b["nbr"], src, sgx[fpos], sgz[fpos], s["vx"],
                              s["vz"], s["group"], s["walls"], self.kernel, self.h, self.c0, coef,
-                             self.mode, D)
+                             self.mode, self.particle_blend, D)
         self.timer.lap("diffusion")
         return D
 

@@ -223,6 +223,11 @@ SCHEMA = {
         "hy_mo_width": (_num(0.0), 0.0, "m",
                         "HY: width of the MO zone next to structures (0: the kernel's support R)"),
         "hy_ramp_width": (_num(0.0), 0.0, "m", "HY: width of the linear ramp of beta (0: R)"),
+        "hy_blend": (_choice("pair", "particle"), "pair", "",
+                     "HY: where beta weighs the renormalised gradients: in the pair, "
+                     "beta_i G_i + beta_j G_j (docs/model.md's form), or at the particle, "
+                     "beta_i (G_i + G_j), which keeps psi zero on a linear density field "
+                     "inside the ramp (docs/model.md, Density diffusion)"),
         "threads": (_num(0, integer=True), 0, "", "numba threads per rank (0: cores / ranks)"),
     },
     "water": {

@@ -55,7 +55,8 @@ _HASH_NEUTRAL = {("wavemaker", "gain"): 1.0, ("wavemaker", "second_order"): "mad
                  ("wavemaker", "file"): "", ("wavemaker", "absorption"): "none",
                  ("wavemaker", "absorption_gauge"): "", ("wavemaker", "hs"): 0.0,
                  ("wavemaker", "tp"): 0.0, ("wavemaker", "gamma"): 3.3, ("wavemaker", "seed"): 0,
-                 ("wavemaker", "components"): 200, ("numerics", "ghost_volume"): "pressure"}
+                 ("wavemaker", "components"): 200, ("numerics", "ghost_volume"): "pressure",
+                 ("numerics", "hy_blend"): "pair"}
 
 
 def scene_hash(scene):

@@ -522,17 +522,51 @@ def test_renormalised_gradient_exact_on_linear_field():
     assert ill[npatch + 1] == 0 and gx[npatch + 1] == 0.0 and gz[npatch + 1] == 0.0
 
 
-def _diffusion(b, rho, p, beta, gxs, gzs, coef, mode):
+def _diffusion(b, rho, p, beta, gxs, gzs, coef, mode, particle_blend=False):
     """diffusion_rate on a pure-fluid set: sources are the fluid itself, sorted."""
     nf = len(b.x)
     D = np.empty(nf)
     src = np.empty((len(b.sx), 6))
     kdiff.diffusion_sources(b.sx, b.sz, b.sort(rho), b.sort(p), b.sort(DX * DX * RHO0 / rho),
-                            b.sort(beta), gxs, gzs, mode, src)
+                            np.ones(nf) if particle_blend else b.sort(beta), gxs, gzs, mode,
+                            src)
     kdiff.diffusion_rate(b.x, b.z, rho, p, beta, b.cell_of, b.nbr_start, b.nbr, src,
                          np.ascontiguousarray(gxs[b.inv]), np.ascontiguousarray(gzs[b.inv]),
-                         b.sx, b.sz, b.group, b.walls, b.kernel, b.h, C0, coef, mode, D)
+                         b.sx, b.sz, b.group, b.walls, b.kernel, b.h, C0, coef, mode,
+                         particle_blend, D)
     return D
+
+
+def test_hy_ramp_on_a_linear_field_pair_form_against_particle_form():
+    """HY's ramp of beta on a linear density field (docs/model.md, Density diffusion).
+    The pair form beta_i G_i + beta_j G_j leaves D_i = -delta h c0 G . grad beta, since
+    sum_j beta_j grad_i W_ij V_j is the SPH gradient of beta (within 5 % inside the ramp,
+    V_j and the kernel's zeroth moment being within a few per cent of 1).  The particle form
+    beta_i (G_i + G_j) is (1 - beta_i) D_MO + beta_i D_AN to round-off, so inside the ramp
+    only MO's own small residual on this field is left (below 5 % of the pair form's)."""
+    x, z = _lattice(36, 16, DX)
+    gr = np.array([0.08, -0.05]) * RHO0  # V = m / rho within 3 % across the patch
+    rho = RHO0 + gr[0] * x + gr[1] * z
+    p = C0 ** 2 * (rho - RHO0)
+    b = _Binned(x, z, H)
+    coef = 0.1 * H * C0
+    w = 16 * DX
+    x0 = 0.5 * (x.max() - w)
+    beta = np.clip((x - x0) / w, 0.0, 1.0)
+    gx, gz, ill = _gradient(b, b.sort(rho), b.sort(DX * DX * RHO0 / rho), b.sort(np.ones(len(x))))
+    assert not ill.any()
+    scale = coef * np.linalg.norm(gr) / H
+    inside = ((x > x0 + 3 * H) & (x < x0 + w - 3 * H) & (z > 3 * H) & (z < z.max() - 3 * H))
+    assert inside.sum() > 5
+    D_pair = _diffusion(b, rho, p, beta, gx, gz, coef, kdiff.MORRIS)
+    assert np.allclose(D_pair[inside], -coef * gr[0] / w, rtol=0.05)
+    D_part = _diffusion(b, rho, p, beta, gx, gz, coef, kdiff.MORRIS, particle_blend=True)
+    # the particle form is the blend of the MO and AN rates, particle by particle
+    zeros, ones = np.zeros(len(x)), np.ones(len(x))
+    D_mo = _diffusion(b, rho, p, zeros, zeros, zeros, coef, kdiff.MORRIS)
+    D_an = _diffusion(b, rho, p, ones, gx, gz, coef, kdiff.MORRIS)
+    assert np.allclose(D_part, (1 - beta) * D_mo + beta * D_an, rtol=0, atol=1e-9 * scale)
+    assert np.all(np.abs(D_part[inside]) < 0.05 * np.abs(D_pair[inside]))
 
 
 def test_morris_renormalised_vanishes_on_linear_field():

@@ -293,3 +293,24 @@ def test_an_escaped_particle_stops_the_run_or_is_removed_and_counted(tmp_path):
     text = path.read_text()
     ET.fromstring(text.split("\n", 2)[2])  # well-formed past the XML and DOCTYPE lines
     assert text.count("HyperSlab") == 2 and f"0 1 {n - 1}" in text
+
+
+def test_hy_particle_blend_keeps_still_water_hydrostatic_above_a_structure_floor():
+    """Still water over a floor flagged a structure (HY's MO zone and ramp above it; d/15,
+    1.5 s).  The pair form beta_i G_i + beta_j G_j adds -delta h c0 G . grad beta in the
+    ramp, with G the hydrostatic gradient and grad beta vertical: a steady density source
+    that lifts the pressure mid-ramp (measured +1.9 % of rho g d here, +4 % of the local
+    hydrostatic pressure at d/40 in a 1 m tank).  The particle form beta_i (G_i + G_j)
+    has no such term: within 0.5 % of rho g d (measured -0.06 %)."""
+    from psph import cases
+    R = 3 * (4.0 / 3.0) * 0.04
+    errs = {}
+    for blend in ("pair", "particle"):
+        raw = cases.offset_tank(0, dx=0.04, depth=0.6, width=0.6, t_end=1.5, diffusion="HY")
+        for s in raw["solid"]:
+            s["structure"] = s["name"] == "floor"
+        raw["numerics"]["hy_blend"] = blend
+        raw["gauge"] = [{"type": "point", "name": "mid_ramp", "x": 0.3, "z": 1.5 * R}]
+        errs[blend] = cases.run_at_rest(raw)["err"][0]
+    assert abs(errs["particle"]) < 0.005
+    assert errs["pair"] > 0.01  # the defect the particle form removes

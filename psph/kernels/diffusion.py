@@ -9,7 +9,8 @@ Formulation codes (see :data:`FORMULATIONS`):
 * ``MORRIS`` (MO, AN and HY share it, they differ only in beta):
   D_i = delta h c0 sum_j psi_ij . grad_i W_ij V_j,
   psi_ij = 2 (rho_j - rho_i) r_ji / |r_ij|^2 - (beta_i G_i + beta_j G_j),
-  with G the renormalised density gradient (eq. 16).
+  with G the renormalised density gradient (eq. 16); HY with ``hy_blend = "particle"``
+  uses beta_i (G_i + G_j).
 * ``GR`` (Groenenboom and Cartwright, eq. 9):
   D_i = 2 delta_GR dt sum_j (p_j - p_i) r_ji . grad_i W_ij / |r_ij|^2 V_j.
 * ``FE`` (Ferrari et al. 2009, Rusanov-type flux with the pair sound speed c_ij = c0 for the
@@ -142,7 +143,7 @@ def diffusion_sources(sx, sz, srho, sp, sV, sbeta, sgx, sgz, mode, out):
 
 @njit(parallel=True, cache=True, fastmath=True)
 def diffusion_rate(x, z, rho, p, beta, cell_of, nbr_start, nbr, src, gxi, gzi, svx, svz, sgrp,
-                   walls, kernel, h, c0, coef, mode, D):
+                   walls, kernel, h, c0, coef, mode, particle_blend, D):
     """Frozen diffusive term D_i for every fluid particle (writes ``D``).
 
     Parameters
@@ -158,6 +159,12 @@ def diffusion_rate(x, z, rho, p, beta, cell_of, nbr_start, nbr, src, gxi, gzi, s
         ``delta h c0`` for MORRIS, ``2 delta_GR dt`` for GR, ``delta_FE c0`` for FE.
     mode : int
         One of NONE, MORRIS, GR, FE.
+    particle_blend : bool
+        MORRIS: the table holds G_j (not beta_j G_j) and the pair's gradient part is
+        beta_i (G_i + G_j).  On a linear field the pair form's sum is
+        -(grad beta) . G delta h c0 wherever beta varies (sum_j beta_j grad_i W_ij V_j is
+        the SPH gradient of beta); weighing at i keeps it zero, at the price of pairs that
+        are no longer antisymmetric where beta_i differs from beta_j.
     svx, svz, sgrp, walls
         Visibility across thin solids (:mod:`psph.kernels.visibility`).
     """
@@ -179,8 +186,10 @@ def diffusion_rate(x, z, rho, p, beta, cell_of, nbr_start, nbr, src, gxi, gzi, s
             xi = x[i]
             zi = z[i]
             fi = p[i] if mode == GR else rho[i]
-            bgxi = beta[i] * gxi[i]
-            bgzi = beta[i] * gzi[i]
+            bi = beta[i]
+            bgxi = bi * gxi[i]
+            bgzi = bi * gzi[i]
+            bj = bi if particle_blend else 1.0
             ci = cell_of[i]
             wlo = wall_start[ci]
             whi = wall_start[ci + 1]
@@ -191,8 +200,8 @@ def diffusion_rate(x, z, rho, p, beta, cell_of, nbr_start, nbr, src, gxi, gzi, s
                 brx[k] = xi - src[j, 0]
                 brz[k] = zi - src[j, 1]
                 bdf[k] = src[j, 2] - fi
-                bgx[k] = bgxi + src[j, 3]
-                bgz[k] = bgzi + src[j, 4]
+                bgx[k] = bgxi + bj * src[j, 3]
+                bgz[k] = bgzi + bj * src[j, 4]
                 bV[k] = src[j, 5]
             if whi > wlo:
                 hide_sources(xi, zi, -1, nbr, k0, n, brx, brz, bV, r2max, far, svx, svz, sgrp,
