@@ -42,6 +42,7 @@ TANKS = [("AN, l = L/2", 1, "AN", False, {}), ("AN, l = 3L/2", 3, "AN", False, {
 
 def run():
     from psph.runner import run_scene
+    from psph.simulation import scene_hash
     RUNS.mkdir(parents=True, exist_ok=True)
     for name, (_, n, over) in FLUMES.items():
         raw = cases.reflection_flume(name, n, overrides=over)
@@ -50,7 +51,10 @@ def run():
         done = RUNS / name / "summary.json"
         if done.exists():
             summ = json.loads(done.read_text())
-            if summ["status"] == "completed" and summ["resolved_scene"] == scenes.load(str(path))[1]:
+            # the same physics (keys added since at their neutral defaults) to the same end
+            same = (scene_hash(summ["resolved_scene"]) == scene_hash(scenes.load(str(path))[1])
+                    and summ["resolved_scene"]["time"]["t_end"] == raw["time"]["t_end"])
+            if summ["status"] == "completed" and same:
                 print(f"{name}: completed, kept")
                 continue
         run_scene(str(path), out=str(RUNS / name))
