@@ -511,6 +511,26 @@ def harmonic_drift(t, y, period, window_periods=2):
     return np.array(centres), np.array(amps)
 
 
+def _window_fits(t, eta, x, period, depth, span, window_periods, g):
+    """:func:`incident_reflected` in windows of ``window_periods`` periods stepped by one
+    period from ``span[0]`` while they end by ``span[1]``: ``(centres, c_i, c_r)``, the
+    complex amplitudes NaN for a window of fewer than 8 samples."""
+    tc, ci, cr = [], [], []
+    t0 = span[0]
+    while t0 + window_periods * period <= span[1] + 1e-9:
+        sel = (t >= t0) & (t < t0 + window_periods * period)
+        if sel.sum() >= 8:
+            fit = incident_reflected(t[sel], eta[:, sel], x, period, depth, g)
+            ci.append(fit["c_i"])
+            cr.append(fit["c_r"])
+        else:
+            ci.append(complex("nan"))
+            cr.append(complex("nan"))
+        tc.append(t0 + 0.5 * window_periods * period)
+        t0 += period
+    return np.array(tc), np.array(ci, dtype=np.complex128), np.array(cr, dtype=np.complex128)
+
+
 def paddle_reflection(t, eta, x, period, depth, before, after, window_periods=2, g=9.81):
     """Reflection coefficient of a wavemaker at its design frequency, from wave gauges at
     ``x`` (m from the paddle's mean face) in front of it.
@@ -543,18 +563,9 @@ def paddle_reflection(t, eta, x, period, depth, before, after, window_periods=2,
         return nan
     c_g = incident_reflected(t[sel], eta[:, sel], x, period, depth, g)["c_i"]
     lag = 2.0 * float(np.mean(x)) / group_velocity(period, depth, g)
-    ci, cr, tc = [], [], []
-    t0 = after[0]
-    while t0 + window_periods * period <= after[1] + 1e-9:
-        sel = (t >= t0) & (t < t0 + window_periods * period)
-        if sel.sum() < 8:
-            return nan
-        fit = incident_reflected(t[sel], eta[:, sel], x, period, depth, g)
-        ci.append(fit["c_i"])
-        cr.append(fit["c_r"])
-        tc.append(t0 + 0.5 * window_periods * period)
-        t0 += period
-    ci, cr, tc = np.array(ci), np.array(cr), np.array(tc)
+    tc, ci, cr = _window_fits(t, eta, x, period, depth, after, window_periods, g)
+    if np.isnan(ci).any():
+        return nan
     use = tc - lag >= tc[0] if len(tc) else tc > 0
     if use.sum() < 2:
         return nan
@@ -643,17 +654,10 @@ def wall_reflection(t, eta, x, x_wall, period, depth, after, window_periods=2, g
     x = np.asarray(x, dtype=np.float64)
     trip = 2.0 * (x_wall - float(np.mean(x)))
     lag = trip / group_velocity(period, depth, g)
-    ci, cr, tc = [], [], []
-    t0 = after[0] - lag
-    while t0 + window_periods * period <= after[1] + 1e-9:
-        sel = (t >= t0) & (t < t0 + window_periods * period)
-        if sel.sum() >= 8:
-            fit = incident_reflected(t[sel], eta[:, sel], x, period, depth, g)
-            ci.append(abs(fit["c_i"]))
-            cr.append(abs(fit["c_r"]))
-            tc.append(t0 + 0.5 * window_periods * period)
-        t0 += period
-    ci, cr, tc = np.array(ci), np.array(cr), np.array(tc)
+    tc, ci, cr = _window_fits(t, eta, x, period, depth, (after[0] - lag, after[1]),
+                              window_periods, g)
+    kept = np.isfinite(ci)
+    tc, ci, cr = tc[kept], np.abs(ci[kept]), np.abs(cr[kept])
     use = (tc >= after[0] + 0.5 * window_periods * period) & (tc - lag >= tc[0]) \
         if len(tc) else tc > 0
     if use.sum() < 2:
