@@ -304,8 +304,9 @@ def standing_wave_wall_amplitudes(scene, z, t, dp, omega, gamma):
     return amp_F, amp_g, zr[below]
 
 
-def record_standing_wave(overrides=()):
-    """Run the shipped standing-wave scene; record wall dp and the fluid's centre of mass.
+def record_standing_wave(overrides=(), scene=None):
+    """Run the shipped standing-wave scene (or the resolved ``scene`` given, a variant of
+    it); record wall dp and the fluid's centre of mass.
 
     The horizontal centre of mass x_c(t) = sum m x / sum m of mode 1 oscillates as
     (2 a / (pi^2 d)) cos(wt) about the middle: an integral of the whole field, free of the
@@ -316,7 +317,7 @@ def record_standing_wave(overrides=()):
 
     from . import scene as scenes
     from .simulation import Simulation, run_loop
-    _, sc = scenes.load("standing_wave", list(overrides))
+    sc = scene if scene is not None else scenes.load("standing_wave", list(overrides))[1]
     sim = Simulation(sc)
     rho0, g = sc["physics"]["rho0"], sc["physics"]["g"]
     ts, ps, xc = [], [], []

@@ -348,11 +348,8 @@ def standing_wave_decay(mode, d_over_dx=20, diffusion="AN", structure_walls=Fals
     period.  Returns a dict ``gamma``, ``omega``, ``omega_linear``, ``two_nu_k2`` (the
     artificial viscosity's share, docs/oracles.md section 3), ``wall_s``.
     """
-    import time
-
     from . import scene as scenes
-    from .analysis import fit_damped_cosine
-    from .simulation import Simulation, run_loop
+    from .analysis import fit_damped_cosine, record_standing_wave
     _, sc = scenes.load("standing_wave")
     raw = scenes.as_raw(sc)
     ell = mode * wavelength / 2
@@ -374,19 +371,10 @@ def standing_wave_decay(mode, d_over_dx=20, diffusion="AN", structure_walls=Fals
     omega0 = math.sqrt(sc["physics"]["g"] * k * math.tanh(k * depth))
     raw["time"]["t_end"] = periods * 2 * math.pi / omega0
     raw["scene"]["name"] = f"standing_wave_mode{mode}"
-    sc = scenes.resolve(raw)
-    sim = Simulation(sc)
-    ts, xc = [], []
-
-    def on_gauges(t, _p):
-        ts.append(t)
-        xc.append(float(np.sum(sim.m * sim.x) / np.sum(sim.m)))
-
-    t0 = time.perf_counter()
-    run_loop(sim, sc["time"]["t_end"], on_gauges=on_gauges, gauge_dt=0.01)
-    ts, xc = np.array(ts), np.array(xc)
+    raw["output"]["gauge_dt"] = 0.01
+    _, sim, ts, _, xc, wall = record_standing_wave(scene=scenes.resolve(raw))
     keep = ts > math.pi / omega0
     fit = fit_damped_cosine(ts[keep], xc[keep] - xc[keep].mean(), omega0)
     nu = alpha * sim.h * sim.c0 / 8.0
     return {"gamma": fit["gamma"], "omega": fit["omega"], "omega_linear": omega0,
-            "two_nu_k2": 2 * nu * k * k, "wall_s": time.perf_counter() - t0}
+            "two_nu_k2": 2 * nu * k * k, "wall_s": wall}
