@@ -219,19 +219,20 @@ def irregular_report(plt):
     from psph.simulation import piston_motion
     sea = piston_motion(sc)
     gain_rows, results["gains"] = [], {}
+    records = {}  # gauge: (its record, the linear prediction there) on tu
     for name in [n for n in ("wg_paddle", "wg1L", "wg2L") if f"{n}:eta" in cols]:
-        eta = np.interp(tu, t, cols[f"{name}:eta"])
-        G, C = analysis.transfer_gain(tu, eta, sea.eta_linear(tu, gx[name]), GAIN_BANDS)
+        records[name] = (np.interp(tu, t, cols[f"{name}:eta"]), sea.eta_linear(tu, gx[name]))
+        G, C = analysis.transfer_gain(tu, *records[name], GAIN_BANDS)
         results["gains"][name] = {"gain": G.tolist(), "coherence": C.tolist()}
         gain_rows.append(f"| {name} | {gx[name]:.2f} | " + " | ".join(
             f"{g_:.2f} ({c_:.2f})" for g_, c_ in zip(G, C)) + " |")
     drift_rows, results["gain_drift"] = [], {}
-    for name in [n for n in ("wg1L", "wg2L") if f"{n}:eta" in cols]:
+    for name in [n for n in ("wg1L", "wg2L") if n in records]:
+        eta, ref = records[name]
         row = []
         for t0 in np.arange(tu[0], tu[-1] - GAIN_WINDOW + 1e-9, GAIN_WINDOW):
             w_ = (tu >= t0) & (tu < t0 + GAIN_WINDOW)
-            G, _ = analysis.transfer_gain(tu[w_], np.interp(tu[w_], t, cols[f"{name}:eta"]),
-                                          sea.eta_linear(tu[w_], gx[name]), [PEAK_BAND])
+            G, _ = analysis.transfer_gain(tu[w_], eta[w_], ref[w_], [PEAK_BAND])
             row.append((float(t0), float(G[0])))
         results["gain_drift"][name] = row
         drift_rows.append(f"| {name} | " + " | ".join(f"{g_:.2f}" for _, g_ in row) + " |")
