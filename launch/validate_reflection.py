@@ -19,10 +19,19 @@ sys.path.insert(0, str(ROOT))
 from psph import analysis, cases  # noqa: E402
 from psph import scene as scenes  # noqa: E402
 from psph.io.output import write_generated_page  # noqa: E402
+from psph.kernels.kernel import KERNELS, support_radius  # noqa: E402
 
 RUNS = ROOT / "runs" / "validation" / "reflection"
 DOCS = ROOT / "docs" / "validation"
-R20 = 3 * (4.0 / 3.0) * 0.54 / 20  # the Gaussian's support 3h at d/20 (m)
+
+
+def _support(d_over_dx):
+    """The kernel's support R = k h of the reflection flume at d / dx (m)."""
+    num = scenes.resolve(cases.reflection_flume("support", d_over_dx))["numerics"]
+    return support_radius(KERNELS[num["kernel"]], num["h_over_dx"] * num["dx"])
+
+
+R20 = _support(20)
 # name: (label, d/dx, numerics overrides)
 FLUMES = {
     "d20": ("HY, d/20", 20, {}),
