@@ -2,12 +2,15 @@
 
     python launch/validate_sweeps.py --run fig8      # 15 cells, about 30 min on 2 cores
     python launch/validate_sweeps.py --run pareto    # 48 cells, about 20 min on 2 cores
+    python launch/validate_sweeps.py --run pareto_wendland  # 24 cells, about 10 min
     python launch/validate_sweeps.py --run stability # 27 cells, about 8 min on 2 cores
     python launch/validate_sweeps.py --run stability_xsph  # 8 cells, about 3 min
     python launch/validate_sweeps.py                 # writes docs/validation/sweeps.md
 
 The sweeps are ``psph sweep`` runs (psph.sweep.run_sweep) under runs/validation/sweeps/;
-this script only chooses their grids and turns sweep.csv into the page.
+this script only chooses their grids and turns sweep.csv into the page.  A section whose
+sweep has not been run here is carried over from the page as it stands (its text between
+the ``<!-- sweep: NAME -->`` markers), so one sweep can be rerun without the others.
 """
 import argparse
 import math
@@ -19,7 +22,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from psph import sweep  # noqa: E402
-from psph.io.output import write_generated_page  # noqa: E402
+from psph.io.output import PAGE_MARK, write_generated_page  # noqa: E402
 
 RUNS = ROOT / "runs" / "validation" / "sweeps"
 DOCS = ROOT / "docs" / "validation"
@@ -45,6 +48,15 @@ SWEEPS = {
                    sets=["output.particles=false", "output.checkpoint_wall_s=120",
                          "output.progress_s=600"],
                    metrics=["standing", "m0hf"]),
+    # the same front's h/dx = 2 with the kernel meant for it: the Gaussian is beyond its h/dx
+    # limit there (docs/model.md, Kernels), Wendland's support 2h holds as many neighbours
+    "pareto_wendland": dict(scene="standing_wave",
+                            vary=["numerics.dx=0.05,0.025,0.0166666667,0.0125",
+                                  "numerics.cfl=0.5,1.0,1.5", "numerics.diffusion=MO,AN"],
+                            sets=["numerics.kernel=wendland", "numerics.h_over_dx=2",
+                                  "output.particles=false", "output.checkpoint_wall_s=120",
+                                  "output.progress_s=600"],
+                            metrics=["standing", "m0hf"]),
     # stability map of the violent case: the dam break at H/20, every cell stable or failed
     "stability": dict(scene="dam_break",
                       vary=["numerics.cfl=0.5,1.0,1.5", "numerics.delta=0.02,0.1,0.2",
@@ -153,6 +165,41 @@ def pareto_section(rows):
     return lines
 
 
+def pareto_wendland_section(rows):
+    for r in rows:
+        r["error"] = max(abs(float(r["period_error"])), abs(float(r["amplitude_error"])))
+    ok = [r for r in rows if str(r["status"]) == "completed" and math.isfinite(r["error"])]
+    front = {int(ok[i]["cell"]) for i in
+             sweep.pareto_front([r["wall_s"] for r in ok], [r["error"] for r in ok])}
+    lines = ["## Pareto front at h/dx = 2 with Wendland (standing_wave)", "",
+             "The same cells as above at h/dx = 2 with `numerics.kernel = \"wendland\"` "
+             "(support 2h = 4 dx, as many neighbours as the Gaussian's at 4/3): the Gaussian "
+             "is beyond its h/dx limit at 2 (docs/model.md, Kernels). Every cell, the front's "
+             "marked *; decay / viscous is the fitted decay rate over 2 nu k^2.", "",
+             "| cell | dx (m) | CFL | diffusion | period error | amplitude error | "
+             "decay / viscous | wall s |", "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        done = str(r["status"]) == "completed"
+        star = "*" if done and int(r["cell"]) in front else ""
+        lines.append(f"| {star}{int(r['cell'])} | {_fmt(r['numerics.dx'])} | "
+                     f"{_fmt(r['numerics.cfl'])} | {r['numerics.diffusion']} | "
+                     + (f"{_fmt(r['period_error'])} | {_fmt(r['amplitude_error'])} | "
+                        f"{_fmt(r['decay_ratio'])} | " if done else
+                        f"{str(r['status'])[:60]} | | | ") + f"{_fmt(r['wall_s'])} |")
+    lines.append("")
+    for target in (0.05, 0.01):
+        meet = [r for r in ok if r["error"] <= target]
+        if meet:
+            r = min(meet, key=lambda r: r["wall_s"])
+            lines.append(f"- Cheapest cell within {100 * target:g} %: dx = "
+                         f"{_fmt(r['numerics.dx'])} m, CFL = {_fmt(r['numerics.cfl'])}, "
+                         f"{r['numerics.diffusion']}: error {100 * r['error']:.2f} % in "
+                         f"{_fmt(r['wall_s'])} s.")
+        else:
+            lines.append(f"- No cell reaches {100 * target:g} %.")
+    return lines + ["", "![pareto, Wendland](sweeps_pareto_wendland.png)", ""]
+
+
 def _stability_cell(r):
     """A dam-break cell: stable with its band fraction and wall returns, or failed with its
     cause and t* (H = 0.3 m)."""
@@ -204,24 +251,41 @@ def stability_xsph_section(rows):
     return lines + ["", f"{stable} of {len(rows)} cells stable.", ""]
 
 
+def _current_sections(page):
+    """The generated sections of the page as it stands, by sweep name (between the
+    ``<!-- sweep: NAME -->`` markers; the generated part only)."""
+    if not page.exists():
+        return {}
+    text = page.read_text().split(PAGE_MARK, 1)[0]
+    out = {}
+    for chunk in text.split("<!-- sweep: ")[1:]:
+        name, body = chunk.split(" -->\n", 1)
+        out[name] = body.split("\n")[:-1]  # what follows the last newline is the next marker
+    return out
+
+
 def report():
+    page = DOCS / "sweeps.md"
+    before = _current_sections(page)
     out = ["# Sweeps: run time against error", "",
            "Generated by `launch/validate_sweeps.py` from the `psph sweep` runs it makes "
-           "(`--run fig8`, `--run pareto`) under runs/validation/sweeps/. Metric formulas: "
+           "(`--run NAME`) under runs/validation/sweeps/; a section whose runs are not on "
+           "this machine is carried over as it stood. Metric formulas: "
            "[../sweeps.md](../sweeps.md).", ""]
     for name, section in (("fig8", fig8_section), ("pareto", pareto_section),
+                          ("pareto_wendland", pareto_wendland_section),
                           ("stability", stability_section),
                           ("stability_xsph", stability_xsph_section)):
+        out.append(f"<!-- sweep: {name} -->")
         csv_path = RUNS / name / "sweep.csv"
         if not csv_path.exists():
-            out += [f"## {name}", "", "not run yet", ""]
+            out += before.get(name, [f"## {name}", "", "not run yet", ""])
             continue
         rows = sweep.read_csv(csv_path)
         res = section(rows)
         out += res[0] if isinstance(res, tuple) else res
         if (RUNS / name / "sweep.png").exists():
             shutil.copyfile(RUNS / name / "sweep.png", DOCS / f"sweeps_{name}.png")
-    page = DOCS / "sweeps.md"
     write_generated_page(page, "\n".join(out))
     print(f"wrote {page}")
 

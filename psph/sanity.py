@@ -16,7 +16,7 @@ from . import geometry, structures
 from .boundaries import scene_polygons
 from .gauges import Gauges
 from .kernels import diffusion as kdiff
-from .kernels.kernel import KERNELS, WENDLAND, support_radius
+from .kernels.kernel import GAUSSIAN, KERNELS, WENDLAND, support_radius
 from .scene import SceneError
 from . import waves
 from .waves import validity_warnings
@@ -34,6 +34,11 @@ MACH_FACTOR = 10.0
 #: the standing wave's period erred by 2-6 % and its amplitude by up to 32 %, at 1.7 dx by at
 #: most 1.9 % and 10.4 % (docs/performance.md, Kernels).
 WENDLAND_MIN_H_OVER_DX = 1.5
+#: Above this h/dx the truncated Gaussian's Fourier transform goes negative at wavenumbers
+#: the particle lattice carries (:func:`psph.kernels.kernel.lattice_transform_minimum`:
+#: +1.6e-6 at 1.5, -5.5e-6 at 1.55), and a still tank's lattice does not hold: at h = 2 dx
+#: the particles next to the walls creep into them (docs/model.md, Kernels).
+GAUSSIAN_MAX_H_OVER_DX = 1.5
 
 
 def _machine_memory():
@@ -287,6 +292,13 @@ def scene_warnings(scene, ranks=1):
                    f"{math.pi * r_dx ** 2:.0f} neighbours: too few (at 4/3 the "
                    f"standing wave's period erred by 2-6 %); use at least "
                    f"{WENDLAND_MIN_H_OVER_DX:g}, 2 for the Gaussian's 4 dx")
+    if KERNELS[num["kernel"]] == GAUSSIAN and num["h_over_dx"] > GAUSSIAN_MAX_H_OVER_DX:
+        out.append(f"numerics.h_over_dx = {num['h_over_dx']:g} with numerics.kernel = "
+                   f"'gaussian': above {GAUSSIAN_MAX_H_OVER_DX:g} the truncated Gaussian's "
+                   f"Fourier transform is negative on the particle lattice's wavenumbers and "
+                   f"the lattice does not hold (at 2, a still tank's particles creep into its "
+                   f"walls); use numerics.kernel = 'wendland' at this h/dx, or h_over_dx <= "
+                   f"{GAUSSIAN_MAX_H_OVER_DX:g}")
     for c in scene["structure"]:
         out += structures.hole_count_check(c, num["dx"])
     expected = max(phys["u_max"], math.sqrt(phys["g"] * scene["water"]["depth"]))

@@ -16,7 +16,8 @@ from numba import njit
 from psph.kernels import diffusion as kdiff
 from psph.kernels.kernel import (GAUSSIAN, H_OVER_DX, SUPPORT, SUPPORTS, WENDLAND, W, W_array,
                                  dW, exp_neg, kernel_coefficients, kernel_constant, kernel_f,
-                                 kernel_w, kernel_wf)
+                                 kernel_w, kernel_wf, fourier_transform,
+                                 lattice_transform_minimum)
 from psph.kernels.mls import MLS_EMPTY, MLS_LINEAR, MLS_SHEPARD, mls_interpolate
 from psph.kernels.neighbours import (SKIN, bin_particles, cell_size, grid_for, neighbour_lists,
                                     pair_list)
@@ -219,6 +220,30 @@ def test_wendland_lattice_sum_error():
     # bounds 5e-3 and 2e-3 around the measured 3.05e-3 and 1.21e-3; the error falls with h/dx
     assert 0.0 < err[1.7] < 5e-3 and 0.0 < err[2.0] < 2e-3 and err[2.0] < err[1.7]
     assert abs(gauss) < 2e-4 < err[2.0]
+
+
+def test_gaussian_fourier_transform_is_the_untruncated_one_at_long_wavelengths():
+    """Well inside the band where exp(-(k h)^2 / 4) dominates the truncation's ripple (of
+    order e^-9 = 1.2e-4), the transform psph.kernels.kernel.fourier_transform computes is
+    the untruncated Gaussian's to 1e-3: the shift by W(R) takes 9 e^-9 = 1.1e-3 of the
+    kernel's weight (measured: at most 7.5e-4 off)."""
+    h = 0.7
+    k = np.array([0.0, 0.5, 1.0, 2.0, 3.0]) / h
+    assert np.allclose(fourier_transform(k, h), np.exp(-(k * h) ** 2 / 4), atol=1e-3)
+
+
+def test_lattice_transform_sign_bounds_the_gaussian_h_over_dx():
+    """The truncated Gaussian's transform stays positive on the lattice's wavenumbers
+    (|k| <= sqrt(2) pi / dx) up to h/dx = 1.5 and is negative from 1.55 (measured +1.6e-6 at
+    1.5, -5.5e-6 at 1.55 and -8.0e-6 at 2; +1.7e-4 at 4/3); Wendland's is positive at every
+    h/dx (Dehnen and Aly 2012; 1.2e-3 at 2).  psph.sanity warns above GAUSSIAN_MAX_H_OVER_DX, which must
+    sit on the sign change; tests/test_physics.py shows what the sign does to a still tank."""
+    from psph.sanity import GAUSSIAN_MAX_H_OVER_DX
+    assert lattice_transform_minimum(H_OVER_DX) > 1e-4
+    assert lattice_transform_minimum(GAUSSIAN_MAX_H_OVER_DX) > 0.0
+    assert lattice_transform_minimum(GAUSSIAN_MAX_H_OVER_DX + 0.05) < 0.0
+    assert lattice_transform_minimum(2.0) < 0.0
+    assert all(lattice_transform_minimum(q, WENDLAND) > 0.0 for q in (1.5, 2.0, 2.5))
 
 
 @pytest.mark.parametrize("q", [0.05, 0.3, 0.7, 1.0, 1.5, 2.2, 2.9, 2.99])

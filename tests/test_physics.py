@@ -314,3 +314,30 @@ def test_hy_particle_blend_keeps_still_water_hydrostatic_above_a_structure_floor
         errs[blend] = cases.run_at_rest(raw)["err"][0]
     assert abs(errs["particle"]) < 0.005
     assert errs["pair"] > 0.01  # the defect the particle form removes
+
+
+def _still_tank_wall_gap(kernel, h_over_dx, t_end=4.0, depth=0.5, dx=0.05):
+    """Closest approach of a still tank's fluid to its walls, in dx (0.5 on the lattice)."""
+    over = [f"numerics.dx={dx}", "numerics.diffusion=AN", f"numerics.kernel={kernel}",
+            f"numerics.h_over_dx={h_over_dx!r}", f"fluid.0.x=[0.0, {depth}]",
+            f"fluid.0.z=[0.0, {depth}]", f"water.depth={depth}",
+            f"solid.0.x=[-0.15, {depth + 0.15}]", f"solid.2.x=[{depth}, {depth + 0.15}]",
+            f"gauge.0.x={depth / 2}"]
+    _, sc = S.load("hydrostatic", over)
+    sim = Simulation(sc)
+    run_loop(sim, t_end)
+    return min(sim.x.min(), depth - sim.x.max(), sim.z.min()) / dx
+
+
+@pytest.mark.slow
+def test_gaussian_beyond_its_h_over_dx_limit_lets_still_water_creep_into_the_walls():
+    """A still 0.5 m tank at d/10 with AN for 4 s.  At h/dx = 2, where the truncated
+    Gaussian's Fourier transform is negative on the lattice's wavenumbers
+    (test_kernels.py), the particles next to the walls creep into them: the closest comes to
+    0.23 dx of a wall (measured), against 0.48 dx with Wendland at the same h/dx and 0.40 dx
+    with the Gaussian at 4/3, which settle.  The bounds sit between the measured values; the
+    warning of psph.sanity (GAUSSIAN_MAX_H_OVER_DX) rests on this."""
+    gauss = _still_tank_wall_gap("gaussian", 2.0)
+    wendland = _still_tank_wall_gap("wendland", 2.0)
+    assert gauss < 0.3
+    assert wendland > 0.45

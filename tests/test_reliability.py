@@ -220,6 +220,7 @@ def test_the_real_program_prints_no_traceback():
     ("hydrostatic", ["solid.1.z=[-0.15, -0.05]"], "no solid to its left"),
     ("vertical_breakwater_small", ["wavemaker.height=0.3"], "Miche"),
     ("standing_wave", ["numerics.kernel=wendland"], "numerics.h_over_dx = 1.33333"),
+    ("standing_wave", ["numerics.h_over_dx=2"], "numerics.kernel = 'gaussian': above 1.5"),
 ])
 def test_suspicious_scenes_are_warned_at_check_time(capsys, scene, sets, expect):
     code, out, err = _refused(capsys, ["check", scene] + [a for s in sets for a in ("--set", s)])

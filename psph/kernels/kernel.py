@@ -162,3 +162,41 @@ def kernel_w(kernel, r2, C, a):
 def kernel_f(kernel, r2, C, a):
     """F = W'(r)/r of :func:`kernel_wf`."""
     return kernel_wf(kernel, r2, C, a)[1]
+
+
+def fourier_transform(k, h, kernel=GAUSSIAN, samples=2001):
+    """2-D Fourier transform of the kernel as the pair forces see it, per unit of its k = 0
+    value:
+
+        W~(k) = 2 pi int_0^R W_f(r) J0(k r) r dr / (2 pi int_0^R W_f(r) r dr),
+
+    with W_f = W - W(R) inside R: the forces take grad W = F r_ij, which does not see the
+    truncated Gaussian's step of C e^-9 at R (Wendland's W(R) is zero).  Dehnen and Aly
+    (2012, MNRAS 425, 1068) relate the pairing instability to a negative transform: a lattice
+    mode whose wavenumber has W~ < 0 grows.  The untruncated Gaussian's exp(-(k h)^2 / 4) is
+    positive, but at the lattice's shortest wavelengths (|k| up to sqrt(2) pi / dx) it falls
+    below the truncation's ripple, of order e^-9 (docs/model.md, Kernels).
+
+    ``k`` (1/m, scalar or array); trapezoidal quadrature over ``samples`` radii, J0 from its
+    integral over theta (exact to round-off for the periodic integrand with 96 points at
+    k R < 40).  NumPy only: for checks and the scene warnings, not for the pair loops.
+    """
+    k = np.atleast_1d(np.asarray(k, dtype=np.float64))
+    R = SUPPORTS[kernel] * h
+    r = np.linspace(0.0, R, samples)
+    w = (W_array(r, h, kernel) - (W_array(R * (1.0 - 1e-15), h, kernel) if kernel == GAUSSIAN
+                                  else 0.0)) * r
+    theta = np.linspace(0.0, math.pi, 96, endpoint=False) + math.pi / 192
+    out = np.empty(len(k))
+    for i, kk in enumerate(k):
+        j0 = np.mean(np.cos(np.multiply.outer(kk * r, np.sin(theta))), axis=1)
+        out[i] = np.trapezoid(w * j0, r)
+    return out / np.trapezoid(w, r)
+
+
+def lattice_transform_minimum(h_over_dx, kernel=GAUSSIAN, samples=240):
+    """Smallest :func:`fourier_transform` over the wavenumbers a square lattice of spacing
+    dx carries, 0 < |k| <= sqrt(2) pi / dx, at h = ``h_over_dx`` dx (dx = 1).  Negative: the
+    lattice has modes that pair (docs/model.md, Kernels)."""
+    ks = np.linspace(0.05, math.sqrt(2.0) * math.pi, samples)
+    return float(np.min(fourier_transform(ks, h_over_dx, kernel)))
