@@ -227,7 +227,7 @@ def irregular_report(plt):
         gain_rows.append(f"| {name} | {gx[name]:.2f} | " + " | ".join(
             f"{g_:.2f} ({c_:.2f})" for g_, c_ in zip(G, C)) + " |")
     drift_rows, results["gain_drift"] = [], {}
-    for name in [n for n in ("wg1L", "wg2L") if n in records]:
+    for name in [n for n in ("wg_paddle", "wg1L", "wg2L") if n in records]:
         eta, ref = records[name]
         row = []
         for t0 in np.arange(tu[0], tu[-1] - GAIN_WINDOW + 1e-9, GAIN_WINDOW):

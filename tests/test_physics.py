@@ -119,7 +119,8 @@ def test_more_neighbours_give_the_viscous_decay_and_period_at_alpha_0_01():
     """At the paper's alpha = 0.01 and h/dx = 4/3 the decay is about 3x 2 nu k^2 (few
     neighbours: Colagrossi et al. 2013).  With h/dx = 2 (d/30) it is within 30 % of 2 nu k^2
     (measured +0.5 %) and the period within 0.2 % (measured -0.05 %; docs/validation/core.md).
-    """
+    h/dx = 2 is beyond the Gaussian's limit (docs/model.md, Kernels): over these three
+    periods the lattice holds, over longer runs it does not."""
     sc, sim, t, p, xc = _standing_wave(["numerics.h_over_dx=2.0", f"numerics.dx={0.5 / 30!r}"])
     d, k, omega0 = standing_wave_theory(sc)
     fit = fit_damped_cosine(t, xc, omega0)
