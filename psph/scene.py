@@ -192,8 +192,9 @@ SCHEMA = {
         "dx": (_num(0.0, lo_open=True), REQUIRED, "m", "initial particle spacing; h = numerics.h_over_dx x dx"),
         # default = psph.kernels.kernel.H_OVER_DX, written out so scenes load without numba
         "h_over_dx": (_num(1.0, 3.0), 4.0 / 3.0, "",
-                      "smoothing length h / dx (docs/model.md: 4/3; 2 cut the standing wave's period error "
-                      "and excess damping about 5x at d/40, docs/validation/core.md)"),
+                      "smoothing length h / dx (docs/model.md: 4/3; at most 1.5 with the Gaussian, whose "
+                      "lattice does not hold beyond it, docs/model.md, Kernels; Wendland at 2 damps waves "
+                      "at about the viscous rate at d/40, docs/validation/sweeps.md)"),
         # names = psph.kernels.kernel.KERNELS, written out so scenes load without numba
         "kernel": (_choice("gaussian", "wendland"), "gaussian", "",
                    "smoothing kernel: the paper's Gaussian truncated at 3h, or Wendland C2 with "

@@ -179,7 +179,7 @@ def fourier_transform(k, h, kernel=GAUSSIAN, samples=2001):
 
     ``k`` (1/m, scalar or array); trapezoidal quadrature over ``samples`` radii, J0 from its
     integral over theta (exact to round-off for the periodic integrand with 96 points at
-    k R < 40).  NumPy only: for checks and the scene warnings, not for the pair loops.
+    k R < 40).  NumPy only: for checks (tests/test_kernels.py), not for the pair loops.
     """
     k = np.atleast_1d(np.asarray(k, dtype=np.float64))
     R = SUPPORTS[kernel] * h
