@@ -127,11 +127,33 @@ def fig8_section(rows):
     return lines, wins
 
 
-def pareto_section(rows):
+def _front(rows):
+    """The completed cells with error = max(|period error|, |amplitude error|), and the
+    indices into them of the Pareto front of wall time against that error."""
     for r in rows:
         r["error"] = max(abs(float(r["period_error"])), abs(float(r["amplitude_error"])))
     ok = [r for r in rows if str(r["status"]) == "completed" and math.isfinite(r["error"])]
-    front = sweep.pareto_front([r["wall_s"] for r in ok], [r["error"] for r in ok])
+    return ok, sweep.pareto_front([r["wall_s"] for r in ok], [r["error"] for r in ok])
+
+
+def _cheapest_lines(ok, with_h=True):
+    """The cheapest cell within 5 % and within 1 %, one line each."""
+    lines = []
+    for target in (0.05, 0.01):
+        meet = [r for r in ok if r["error"] <= target]
+        if meet:
+            r = min(meet, key=lambda r: r["wall_s"])
+            h = f"h/dx = {_fmt(r['numerics.h_over_dx'])}, " if with_h else ""
+            lines.append(f"- Cheapest cell within {100 * target:g} %: dx = {_fmt(r['numerics.dx'])}"
+                         f" m, {h}CFL = {_fmt(r['numerics.cfl'])}, {r['numerics.diffusion']}: "
+                         f"error {100 * r['error']:.2f} % in {_fmt(r['wall_s'])} s.")
+        else:
+            lines.append(f"- No cell reaches {100 * target:g} %.")
+    return lines
+
+
+def pareto_section(rows):
+    ok, front = _front(rows)
     lines = ["## Pareto front: error against wall time (standing_wave)", "",
              "Error = max(|period error|, |amplitude error of the wall force|) against linear "
              "theory (docs/sweeps.md, standing), over dx (d/10 to d/40), h/dx (4/3, 2), CFL "
@@ -146,17 +168,7 @@ def pareto_section(rows):
                      f"{r['numerics.diffusion']} | {_fmt(r['period_error'])} | "
                      f"{_fmt(r['amplitude_error'])} | {_fmt(r['decay_ratio'])} | "
                      f"{_fmt(r['wall_s'])} |")
-    lines.append("")
-    for target in (0.05, 0.01):
-        meet = [r for r in ok if r["error"] <= target]
-        if meet:
-            r = min(meet, key=lambda r: r["wall_s"])
-            lines.append(f"- Cheapest cell within {100 * target:g} %: dx = {_fmt(r['numerics.dx'])}"
-                         f" m, h/dx = {_fmt(r['numerics.h_over_dx'])}, CFL = "
-                         f"{_fmt(r['numerics.cfl'])}, {r['numerics.diffusion']}: error "
-                         f"{100 * r['error']:.2f} % in {_fmt(r['wall_s'])} s.")
-        else:
-            lines.append(f"- No cell reaches {100 * target:g} %.")
+    lines += [""] + _cheapest_lines(ok)
     failed = [r for r in rows if str(r["status"]).startswith("failed")]
     lines += ["", f"Cells that failed: {len(failed)} of {len(rows)}"
               + "".join(f"; cell {int(r['cell'])} ({r['failure_cause']} at t = "
@@ -166,11 +178,8 @@ def pareto_section(rows):
 
 
 def pareto_wendland_section(rows):
-    for r in rows:
-        r["error"] = max(abs(float(r["period_error"])), abs(float(r["amplitude_error"])))
-    ok = [r for r in rows if str(r["status"]) == "completed" and math.isfinite(r["error"])]
-    front = {int(ok[i]["cell"]) for i in
-             sweep.pareto_front([r["wall_s"] for r in ok], [r["error"] for r in ok])}
+    ok, front_idx = _front(rows)
+    front = {int(ok[i]["cell"]) for i in front_idx}
     lines = ["## Pareto front at h/dx = 2 with Wendland (standing_wave)", "",
              "The same cells as above at h/dx = 2 with `numerics.kernel = \"wendland\"` "
              "(support 2h = 4 dx, as many neighbours as the Gaussian's at 4/3): the Gaussian "
@@ -187,17 +196,7 @@ def pareto_wendland_section(rows):
                      + (f"{_fmt(r['period_error'])} | {_fmt(r['amplitude_error'])} | "
                         f"{_fmt(r['decay_ratio'])} | " if done else
                         f"{str(r['status'])[:60]} | | | ") + f"{_fmt(r['wall_s'])} |")
-    lines.append("")
-    for target in (0.05, 0.01):
-        meet = [r for r in ok if r["error"] <= target]
-        if meet:
-            r = min(meet, key=lambda r: r["wall_s"])
-            lines.append(f"- Cheapest cell within {100 * target:g} %: dx = "
-                         f"{_fmt(r['numerics.dx'])} m, CFL = {_fmt(r['numerics.cfl'])}, "
-                         f"{r['numerics.diffusion']}: error {100 * r['error']:.2f} % in "
-                         f"{_fmt(r['wall_s'])} s.")
-        else:
-            lines.append(f"- No cell reaches {100 * target:g} %.")
+    lines += [""] + _cheapest_lines(ok, with_h=False)
     return lines + ["", "![pareto, Wendland](sweeps_pareto_wendland.png)", ""]
 
 
