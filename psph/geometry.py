@@ -372,9 +372,7 @@ def _completion(poly, earlier, solids, segments, x0, z0, sx, sz, ni, nk):
     px, pz = x.copy(), z.copy()
     if missing <= 0:
         return added, px, pz
-    cand = np.flatnonzero(near)
-    # the farthest from the wall first; ties by lattice index (any rank, same nodes)
-    cand = cand[np.lexsort((cand, -dist[cand]))[:missing]]
+    cand = _farthest_spread(np.flatnonzero(near), dist, seg, foot, segments, missing, tiny)
     t = segments[seg[cand], 1] - segments[seg[cand], 0]
     t /= np.linalg.norm(t, axis=1)[:, None]
     nrm = np.stack([-t[:, 1], t[:, 0]], axis=1)
@@ -387,6 +385,55 @@ def _completion(poly, earlier, solids, segments, x0, z0, sx, sz, ni, nk):
     px[cand] = start[:, 0]
     pz[cand] = start[:, 1]
     return added, px, pz
+
+
+def _farthest_spread(cand, dist, seg, foot, segments, count, tiny):
+    """``count`` of the nodes ``cand``, the farthest from the walls first.
+
+    Nodes at the same distance (within ``tiny``) form a group, taken whole while it fits.  A
+    group only part of which is needed (on a 1:1 face every node on the face is at distance
+    0) is shared among its faces in proportion to their nodes (largest remainder, ties to the
+    lower face index), and on each face the nodes taken are spread evenly along it, centred:
+    picking by lattice index or by round-off in the distance would cluster the added water
+    at one end of a face or on one of two mirror faces, and the packing does not undo such a
+    cluster (docs/validation/walls.md, "Slopes and acute corners").  The choice depends on
+    the whole region only, so every rank count takes the same nodes.
+    """
+    cand = cand[np.lexsort((cand, -dist[cand]))]
+    taken = []
+    start = 0
+    while count > 0 and start < len(cand):
+        stop = start + int(np.sum(dist[cand[start]] - dist[cand[start:]] < tiny))
+        group = cand[start:stop]
+        if len(group) <= count:
+            taken.append(group)
+            count -= len(group)
+        else:
+            taken.append(_spread_over_faces(group, seg, foot, segments, count))
+            count = 0
+        start = stop
+    return np.concatenate(taken) if taken else cand[:0]
+
+
+def _spread_over_faces(group, seg, foot, segments, count):
+    """``count`` nodes of ``group`` spread evenly over its faces (:func:`_farthest_spread`)."""
+    faces, members = np.unique(seg[group], return_counts=True)
+    share = count * members / len(group)
+    quota = np.floor(share).astype(np.int64)
+    order = np.lexsort((faces, -(share - quota)))
+    quota[order[:count - int(quota.sum())]] += 1
+    out = []
+    for face, n, q in zip(faces, members, quota):
+        if q == 0:
+            continue
+        on = group[seg[group] == face]
+        t = segments[face, 1] - segments[face, 0]
+        if t[1] < 0 or (t[1] == 0 and t[0] < 0):  # upwards: mirror faces order alike
+            t = -t
+        along = foot[on] @ t
+        on = on[np.argsort(along, kind="stable")]
+        out.append(on[np.floor((np.arange(q) + 0.5) * n / q).astype(np.int64)])
+    return np.concatenate(out)
 
 
 def counter_clockwise(poly):

@@ -191,3 +191,26 @@ def test_a_completed_fill_holds_the_region_s_water_on_every_rank_count(run):
     assert np.array_equal(x, full["x"])
     # columns hang from the lattice rows, not from a node given back off them
     assert np.all(full["surface"] == 0.5) and np.all(plain["surface"] == 0.5)
+
+
+def test_a_completed_fill_spreads_its_given_back_nodes_evenly_and_keeps_mirror_symmetry():
+    """On a 1:1 face every dropped node lies on the face (all at distance 0) and half of them
+    are given back: they must be spread evenly along the face, and a V tank's two mirror
+    faces must get mirror nodes (an uneven pick drove a circulation in still water,
+    docs/validation/walls.md, "Slopes and acute corners")."""
+    from psph import cases
+    from psph.boundaries import scene_polygons
+    from psph.scene import resolve
+    dx = 0.025
+    regions, solids, _ = scene_polygons(resolve(cases.slope_tank(1.0)))
+    plain = geometry.fluid_particles(regions, solids, dx)
+    full = geometry.fluid_particles(regions, solids, dx, complete=True)
+    added = ~np.isin(full["id"], plain["id"])
+    assert added.sum() > 1
+    gaps = np.diff(np.sort(full["z"][added]))
+    assert gaps.max() - gaps.min() < 1e-9  # every other node along the face
+    regions, solids, _ = scene_polygons(resolve(cases.v_tank()))
+    full = geometry.fluid_particles(regions, solids, dx, complete=True)
+    p = np.round(np.c_[full["x"], full["z"]], 9)
+    mirror = np.round(np.c_[-full["x"], full["z"]], 9)
+    assert set(map(tuple, p)) == set(map(tuple, mirror))

@@ -251,6 +251,25 @@ def test_still_water_over_a_slope_stays_at_rest():
     assert np.abs(r["err"]).max() < 0.012, np.abs(r["err"]).max()
 
 
+def test_still_water_in_a_v_tank_gains_no_circulation():
+    """A V tank (faces at 45 degrees) is mirror symmetric, so still water in it must not
+    turn.  With the given-back nodes of its fill picked by round-off in their distance to the
+    faces (11 of 20 on one face, 9 on the other), its angular momentum per particle grew
+    steadily to 9e-4 sqrt(g d) m by t = 1.8 s and the water turned as one vortex
+    (0.02 sqrt(g d) at t sqrt(g/d) = 20; docs/validation/walls.md, "Slopes and acute
+    corners").  Picked evenly, it stays below 1e-4."""
+    raw = cases.v_tank(t_end=1.8)
+    sim = Simulation(resolve(raw))
+    rows = []
+
+    def turn(s):
+        rows.append(np.mean(s.x * s.w - (s.z - 0.25) * s.u) / np.sqrt(9.81 * 0.5))
+
+    run_loop(sim, 1.8, on_step=lambda s: turn(s) and False)
+    assert sim.particles_inside_solids() == 0
+    assert np.abs(rows).max() < 1e-4, np.abs(rows).max()
+
+
 def test_spacing_ghost_volume_removes_the_floor_s_excess():
     """The ghosts stand at fixed spacings while the water beside them is compressed by its
     pressure, so with V_G = m / rho_G the wall looks up to g d / c0^2 (1 % here) emptier than
