@@ -210,7 +210,8 @@ SCHEMA = {
                          "a ghost's volume V_j in the pair sums: pressure, its mass over its "
                          "density, rho0 A / rho_G; spacing, its area A in the layers, so the "
                          "wall is as full as the compressed water beside it: better at rest, "
-                         "worse for waves (docs/model.md, Solid walls; "
+                         "the same waves; the validated pages use pressure (docs/model.md, "
+                         "Solid walls; "
                          "docs/validation/walls.md)"),
         "wall_contact": (_num(0.0, 1.0), 0.0, "",
                          "strength kappa of the wall contact force, which keeps a particle "

@@ -296,7 +296,7 @@ def test_spacing_ghost_volume_removes_the_floor_s_excess():
 def test_spacing_ghost_volume_keeps_a_steep_slope_at_rest():
     """Still water over a 1:1 slope, packed, with ``ghost_volume = "spacing"``: the face reads
     within 1 % and the water moves below 1e-2 sqrt(g d) at t sqrt(g/d) = 20, the issue's
-    bounds (with "pressure": 1.76 % within 4 dx of the toe and 0.012; docs/validation/walls.md)."""
+    bounds (with "pressure": 1.55 % within 4 dx of the toe; docs/validation/walls.md)."""
     raw = cases.slope_tank(1.0)
     raw["numerics"]["ghost_volume"] = "spacing"
     r = cases.run_at_rest(raw)
