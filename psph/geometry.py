@@ -393,7 +393,8 @@ def _farthest_spread(cand, dist, seg, foot, segments, count, tiny):
     Nodes at the same distance (within ``tiny``) form a group, taken whole while it fits.  A
     group only part of which is needed (on a 1:1 face every node on the face is at distance
     0) is shared among its faces in proportion to their nodes (largest remainder, ties to the
-    lower face index), and on each face the nodes taken are spread evenly along it, centred:
+    lower face index), and on each face the nodes taken are spread evenly along it, ordered
+    upwards and centred:
     picking by lattice index or by round-off in the distance would cluster the added water
     at one end of a face or on one of two mirror faces, and the packing does not undo such a
     cluster (docs/validation/walls.md, "Slopes and acute corners").  The choice depends on

@@ -262,10 +262,10 @@ def test_still_water_in_a_v_tank_gains_no_circulation():
     sim = Simulation(resolve(raw))
     rows = []
 
-    def turn(s):
+    def turn(s):  # returns None: the loop goes on
         rows.append(np.mean(s.x * s.w - (s.z - 0.25) * s.u) / np.sqrt(9.81 * 0.5))
 
-    run_loop(sim, 1.8, on_step=lambda s: turn(s) and False)
+    run_loop(sim, 1.8, on_step=turn)
     assert sim.particles_inside_solids() == 0
     assert np.abs(rows).max() < 1e-4, np.abs(rows).max()
 
