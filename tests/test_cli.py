@@ -3,11 +3,13 @@ import csv
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 PSPH = [sys.executable, "-m", "psph.cli"]
+SPILL = Path(__file__).parent / "scenes" / "spill.toml"
 
 
 def psph(*args, cwd=None):
@@ -70,26 +72,17 @@ def test_scenes_lists_and_copies(tmp_path):
     assert r.returncode == 0 and (tmp_path / "h.toml").exists()
 
 
-def test_blow_up_stops_with_step_time_location_and_keeps_output(tmp_path):
-    """A sound speed of 1 m/s for a 1 m column (Mach ~3) with no artificial viscosity, no
-    density diffusion, no XSPH and no wall contact collapses the tank (with MO diffusion the force limit of
-    the time step holds it together, only slowly): the run must warn early, stop with one
-    line naming step, time and place, mark summary.json failed and keep the gauge rows
-    written before the failure.  At dx = 0.1 m (100 particles) the collapse ends in a
-    non-positive density within 2 s (measured: t = 0.89 s and 1.81 s with two builds that
-    differ by round-off); at 0.05 m one of them came through 3 s, so the blow-up time of
-    this unstabilised scheme is chaotic and the test uses the coarser tank.  With the wall
-    contact at kappa = 0.3, the same tank came through the 3 s (its particles fall onto the
-    floor and the contact catches them), so it is off here."""
+def test_a_failing_run_stops_with_step_time_location_and_keeps_output(tmp_path):
+    """A run that fails must warn early, stop with one line naming step, time and place,
+    mark summary.json failed and keep the gauge rows written before the failure.  The
+    failure is tests/scenes/spill.toml: water running out of the flume's box at Mach ~3,
+    which fails at t = 0.5-0.6 s whatever the round-off (its header says why not a chaotic
+    collapse).  The non-positive density check is unit-tested in test_physics.py."""
     out = tmp_path / "blow"
-    r = psph("run", "hydrostatic", "--out", str(out), "--set", "numerics.dx=0.1",
-             "--set", "physics.c0=1.0", "--set", "numerics.cfl=1.9", "--set", "time.t_end=3",
-             "--set", "output.gauge_dt=0", "--set", "numerics.alpha=0",
-             "--set", "numerics.diffusion=none", "--set", "numerics.xsph=0",
-             "--set", "numerics.wall_contact=0")
+    r = psph("run", str(SPILL), "--out", str(out))
     assert r.returncode == 1
     err = r.stderr.strip().splitlines()[-1]
-    assert "step" in err and "t =" in err and "(x, z)" in err, err
+    assert "escaped the flume" in err and "step" in err and "t =" in err and "(x, z)" in err, err
     # warned beforehand, with the place (psph.sanity.EarlyWarning)
     lines = r.stderr.splitlines()
     early = [i for i, ln in enumerate(lines) if "early warning" in ln and "(x, z)" in ln]

@@ -263,6 +263,21 @@ def test_a_particle_inside_a_wall_goes_back_the_way_it_came():
     assert 0.0 < sim.z[i] < 0.1 and sim.wall_returns == 2
 
 
+def test_a_non_finite_or_non_positive_density_particle_is_named_first():
+    """psph.simulation.state_failure finds what stops a run: a non-finite field first, then
+    a particle outside the box, then rho <= 0, each with the particles it concerns."""
+    from psph.simulation import state_failure
+    _, sc = S.load("hydrostatic", ["numerics.dx=0.1"])
+    sim = Simulation(sc)
+    assert state_failure(sim.state, sim.box) == (None, None)
+    sim.rho[7] = 0.0
+    what, bad = state_failure(sim.state, sim.box)
+    assert what == "non-positive density" and np.flatnonzero(bad).tolist() == [7]
+    sim.u[3] = np.nan
+    what, bad = state_failure(sim.state, sim.box)
+    assert what == "non-finite state" and np.flatnonzero(bad).tolist() == [3]
+
+
 def test_an_escaped_particle_stops_the_run_or_is_removed_and_counted(tmp_path):
     """numerics.escape: "stop" (default) ends the run naming the particle; "remove" drops it,
     counts it, keeps the ids of the others, and the run goes on; a snapshot written after it

@@ -6,6 +6,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -125,19 +126,17 @@ def test_sweep_runs_cells_records_failures_and_resumes_after_kill_9(tmp_path):
 
 
 def test_a_cell_that_blows_up_is_a_result(tmp_path, capsys):
-    """A cell that fails (here: Mach ~3 with nothing to hold the tank) is a row with its
-    failure's cause, time and place; the sweep itself succeeds.  dx = 0.1 m: the coarse
-    tank whose collapse reliably ends within the 3 s (tests/test_cli.py says why)."""
+    """A cell that fails is a row with its failure's cause, time and place; the sweep
+    itself succeeds.  The cell is tests/scenes/spill.toml, which fails for certain (its
+    water runs out of the flume's box at t = 0.5-0.6 s)."""
     from psph import cli
     out = tmp_path / "blow"
-    code = cli.main(["sweep", "hydrostatic", "--vary", "physics.c0=1.0", "--out", str(out),
-                     "--set", "numerics.dx=0.1", "--set", "numerics.cfl=1.9",
-                     "--set", "time.t_end=3", "--set", "numerics.alpha=0",
-                     "--set", "numerics.diffusion=none", "--set", "numerics.xsph=0",
-                     "--set", "numerics.wall_contact=0", "--set", "output.particles=false"])
+    spill = Path(__file__).parent / "scenes" / "spill.toml"
+    code = cli.main(["sweep", str(spill), "--vary", "physics.c0=1.0", "--out", str(out),
+                     "--set", "output.particles=false"])
     assert code == 0
     row = sweep.read_csv(out / "sweep.csv")[0]
-    assert row["status"].startswith("failed") and row["failure_cause"] == "non-positive density"
+    assert row["status"].startswith("failed") and row["failure_cause"] == "particle escaped the flume"
     assert np.isfinite(row["failure_t"]) and np.isfinite(row["failure_x"])
 
 
