@@ -68,6 +68,16 @@ class Gauges:
         self.swl = bed + d
         # a wave gauge is a vertical line of points every dx/2 from the bed to 2 d above it
         self.wave_z = bed + np.arange(0.0, 3.0 * d, 0.5 * dx)
+        #: fluid fraction below which a pressure point is dry (:meth:`set_open_fraction`)
+        self.wet_min = np.zeros(len(self.x))
+
+    def set_open_fraction(self, open_fraction):
+        """Make each pressure point read 0 (the air's gauge pressure) while it is out of the
+        water: while its fluid fraction sum_j W_j V_j is below half of ``open_fraction``, the
+        part of its support outside the solids (:func:`psph.geometry.open_fraction`; 1/2 on
+        a straight face).  The same rule puts the free surface of a wave gauge where the
+        fraction crosses 1/2 of the open water's 1 (docs/model.md, Gauges)."""
+        self.wet_min = 0.5 * np.asarray(open_fraction, dtype=np.float64)
 
     def empty_sample(self):
         """A :class:`GaugeSample` of zeros (before the first sample)."""
@@ -103,6 +113,8 @@ class Gauges:
         out = np.empty((nfield, nq))
         status = np.empty(nq, dtype=np.int64)
         mls_solve(np.ascontiguousarray(mom[:nq]), out, status)
+        # out of the water: a linear MLS would extrapolate the pressure of the water below
+        out[:, mom[:nq, 0] < self.wet_min] = 0.0
         velocity = out[1:3, vel].copy() if len(vel) else np.zeros((2, 0))
         return GaugeSample(out[0], self.elevation(mom[nq:, 0]), velocity)
 

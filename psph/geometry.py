@@ -133,6 +133,59 @@ def inside_any(px, pz, polygons):
     return inside
 
 
+def _crosses_any(ax, az, qx, qz, segments):
+    """True where the segment from (ax, az) to each (qx[k], qz[k]) crosses a segment of
+    ``segments`` (m x 2 x 2) in its interior (touching an end point does not count)."""
+    hit = np.zeros(len(qx), dtype=bool)
+    rx, rz = qx - ax, qz - az
+    for (cx, cz), (dx_, dz_) in segments:
+        sx, sz = dx_ - cx, dz_ - cz
+        den = rx * sz - rz * sx
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = ((cx - ax) * sz - (cz - az) * sx) / den
+            u = ((cx - ax) * rz - (cz - az) * rx) / den
+        hit |= (np.abs(den) > 1e-300) & (t > 1e-9) & (t < 1.0) & (u >= 0.0) & (u <= 1.0)
+    return hit
+
+
+def open_fraction(px, pz, ax, az, polygons, radius, weight, rings=24, rays=96):
+    """Share of a radial weight over the disc of ``radius`` around each point that lies in
+    the open: outside every polygon and seen from the point's anchor (ax, az) without
+    crossing the boundary of their union.
+
+    f = int_open w(|y - x|) dA / int_disc w(|y - x|) dA, by the midpoint rule on ``rings``
+    x ``rays`` polar cells (rays offset by half a step, so none runs along an axis-aligned
+    face).  ``weight`` maps distances to w (the kernel).  1 in open water, 1/2 on a straight
+    face, 1/4 in a right-angled corner; a thin plate's far side is hidden from the near
+    face's anchor, so a point on either face of it gets 1/2 too.
+    """
+    px = np.atleast_1d(np.asarray(px, dtype=np.float64))
+    pz = np.atleast_1d(np.asarray(pz, dtype=np.float64))
+    ax = np.atleast_1d(np.asarray(ax, dtype=np.float64))
+    az = np.atleast_1d(np.asarray(az, dtype=np.float64))
+    r = (np.arange(rings) + 0.5) * radius / rings
+    th = (np.arange(rays) + 0.5) * 2.0 * math.pi / rays
+    dr, dth = radius / rings, 2.0 * math.pi / rays
+    w = (np.asarray(weight(r), dtype=np.float64) * r * dr * dth)[:, None] * np.ones(rays)
+    ox = (r[:, None] * np.cos(th)[None, :]).ravel()
+    oz = (r[:, None] * np.sin(th)[None, :]).ravel()
+    w = w.ravel()
+    segments = union_boundary(polygons) if len(polygons) else np.zeros((0, 2, 2))
+    out = np.ones(len(px))
+    for k in range(len(px)):
+        qx, qz = px[k] + ox, pz[k] + oz
+        blocked = inside_any(qx, qz, polygons)
+        if len(segments):
+            # only the boundary pieces within reach of this disc can hide part of it
+            mid = segments.mean(axis=1)
+            half = 0.5 * np.linalg.norm(segments[:, 1] - segments[:, 0], axis=1)
+            near = np.hypot(mid[:, 0] - px[k], mid[:, 1] - pz[k]) <= radius + half + 1e-12
+            free = ~blocked
+            blocked[free] = _crosses_any(ax[k], az[k], qx[free], qz[free], segments[near])
+        out[k] = w[~blocked].sum() / w.sum()
+    return out
+
+
 def inside_which(px, pz, polygons):
     """Index of the first polygon holding each point, -1 where none does.
 

@@ -20,7 +20,7 @@ from . import geometry
 from .boundaries import Boundaries, scene_polygons
 from .gauges import Gauges
 from .initial import initial_state
-from .kernels.kernel import SUPPORTS, support_radius
+from .kernels.kernel import SUPPORTS, W_array, support_radius
 from .kernels.neighbours import SKIN, bin_particles
 from .packing import pack_fill
 from .parallel.decomposition import balanced_cuts, imbalance, slab_bounds, uniform_cuts
@@ -337,6 +337,11 @@ class Simulation:
                                             if wm["absorption"] == "separation" else [])
             self.absorber_gauge = [self.gauges.wave_names.index(wm[n]) for n in names]
         self.gauge_view = self.boundaries.gauge_anchors(*self.gauges.query_points())
+        npt = len(self.gauges.x)
+        self.gauges.set_open_fraction(geometry.open_fraction(
+            self.gauges.x, self.gauges.z, self.gauge_view[0][:npt], self.gauge_view[1][:npt],
+            self.solids, support_radius(self.kernel, self.h),
+            lambda r: W_array(r, self.h, self.kernel)))
         self.last_sample = self.gauges.empty_sample()
         self.next_gauge = None  # time of the next gauge sample, kept by run_loop
         self.slabs.plan(self.x)

@@ -214,3 +214,22 @@ def test_a_completed_fill_spreads_its_given_back_nodes_evenly_and_keeps_mirror_s
     p = np.round(np.c_[full["x"], full["z"]], 9)
     mirror = np.round(np.c_[-full["x"], full["z"]], 9)
     assert set(map(tuple, p)) == set(map(tuple, mirror))
+
+
+def test_open_fraction_is_one_in_open_water_a_half_on_a_face_a_quarter_in_a_corner():
+    """The share of the kernel's weight outside the solids (the gauges' wet rule): exact
+    values 1, 1/2 (a straight face, either face of a thin plate) and 1/4 (a right-angled
+    corner) within the quadrature's 1e-3, and the thin plate's far side hidden."""
+    from psph.kernels.kernel import W_array
+    h = 0.01
+    polys = [geometry.rectangle(1.0, 1.2, -0.5, 1.0), geometry.rectangle(-1.0, 2.0, -0.5, 0.0),
+             geometry.rectangle(0.5, 0.515, 0.0, 1.0)]  # the plate is 1.5 h thick
+    pts = np.array([[0.3, 0.5], [1.0, 0.5], [1.0, 0.0], [0.5, 0.5], [0.515, 0.5], [0.3, 0.0]])
+    into = np.array([[0, 0], [-1, 0], [-1, 1], [-1, 0], [1, 0], [0, 1]]) * 1e-5
+    f = geometry.open_fraction(pts[:, 0], pts[:, 1], pts[:, 0] + into[:, 0],
+                               pts[:, 1] + into[:, 1], polys, 3 * h, lambda r: W_array(r, h))
+    assert f == pytest.approx([1.0, 0.5, 0.25, 0.5, 0.5, 0.5], abs=1e-3)
+    # without the plate the same point is in open water
+    g = geometry.open_fraction([0.5], [0.5], [0.5 - 1e-5], [0.5], polys[:2], 3 * h,
+                               lambda r: W_array(r, h))
+    assert g[0] == pytest.approx(1.0, abs=1e-3)

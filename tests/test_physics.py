@@ -357,3 +357,26 @@ def test_gaussian_beyond_its_h_over_dx_limit_lets_still_water_creep_into_the_wal
     wendland = _still_tank_wall_gap("wendland", 2.0)
     assert gauss < 0.3
     assert wendland > 0.45
+
+
+def test_a_wall_gauge_above_the_water_reads_zero_not_the_water_below():
+    """A wall-gauge point out of the water reads 0: its fluid fraction is below half of its
+    open fraction (docs/model.md, Gauges).  Without the rule a linear MLS extrapolates the
+    hydrostatic field above the surface and reads a negative pressure there."""
+    _, sc = S.load("hydrostatic", ["numerics.dx=0.05", "time.t_end=0.02"])
+    dx = sc["numerics"]["dx"]
+    sc["gauge"].append({"type": "wall", "name": "right", "start": [1.0, 0.0],
+                        "end": [1.0, 1.0 + 4 * dx], "spacing": dx / 2})
+    sim = Simulation(sc)
+    z = sim.gauges.z
+    wall = np.array([n.startswith("right:") for n in sim.gauges.names])
+    p = sim.sample_gauges()
+    exact = RHO0 * G * (1.0 - z)
+    deep = wall & (z < 1.0 - 2 * dx)
+    assert np.all(np.abs(p[deep] - exact[deep]) < 0.02 * RHO0 * G)
+    above = wall & (z > 1.0 + dx / 4)
+    assert above.sum() >= 6 and np.all(p[above] == 0.0)
+    sim.gauges.wet_min[:] = 0.0  # the plain MLS
+    q = sim.sample_gauges()
+    assert q[above].min() < -0.5 * RHO0 * G * dx
+    assert np.array_equal(q[deep], p[deep])
