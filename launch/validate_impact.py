@@ -75,8 +75,10 @@ def page(rows):
              "80 mm), p* = p / (rho g H), t* = t sqrt(g/H), H = 0.3 m; experiment: median and "
              "2.5-97.5 % band over about 100 repetitions. Values are means over the three "
              "sensors; `exp` columns are the experiment's.", "",
-             "| run | varies | ranks | status | wall s | steps | wall returns | band | RMS | "
-             "peak (exp 97.5 %) | max after impact (exp 97.5 %) | ring: wall, inside (exp) | "
+             "| run | varies | ranks | status | wall s | steps | wall returns | "
+             "band: wall, inside | RMS: wall, inside | "
+             "peak (exp 97.5 %) | max after impact: wall, inside (exp 97.5 %) | "
+             "ring: wall, inside (exp) | "
              "plateau (exp) | arrival t* (exp) | front error |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for name, (ranks, _, what) in CONFIGS.items():
@@ -86,10 +88,12 @@ def page(rows):
             continue
         lines.append(
             f"| {name} | {what} | {ranks} | {m['status']} | {_f(m['wall_s'], '.1f')} | "
-            f"{m['steps']} | {m.get('wall_returns', '-')} | {_f(m.get('mean_band'), '.3f')} | "
-            f"{_f(m.get('mean_rms'))} | "
+            f"{m['steps']} | {m.get('wall_returns', '-')} | {_f(m.get('mean_band'), '.3f')}, "
+            f"{_f(m.get('inner_mean_band'), '.3f')} | "
+            f"{_f(m.get('mean_rms'))}, {_f(m.get('inner_mean_rms'))} | "
             f"{_f(m.get('mean_peak'), '.1f')} ({_f(m.get('mean_exp_peak_hi'))}) | "
-            f"{_f(m.get('mean_after_max'), '.1f')} ({_f(m.get('mean_exp_after_hi'))}) | "
+            f"{_f(m.get('mean_after_max'), '.1f')}, {_f(m.get('inner_mean_after_max'), '.1f')} "
+            f"({_f(m.get('mean_exp_after_hi'))}) | "
             f"{_f(m.get('mean_ring'))}, {_f(m.get('inner_mean_ring'))} "
             f"({_f(m.get('mean_exp_ring'), '.3f')}) | "
             f"{_f(m.get('mean_plateau'))} ({_f(m.get('mean_exp_plateau'))}) | "

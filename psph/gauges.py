@@ -70,6 +70,8 @@ class Gauges:
         self.wave_z = bed + np.arange(0.0, 3.0 * d, 0.5 * dx)
         #: fluid fraction below which a pressure point is dry (:meth:`set_open_fraction`)
         self.wet_min = np.zeros(len(self.x))
+        #: the pressure points' MLS also sums the ghosts (``output.gauge_sources``)
+        self.with_ghosts = scene["output"]["gauge_sources"] == "fluid_and_ghosts"
 
     def set_open_fraction(self, open_fraction):
         """Make each pressure point read 0 (the air's gauge pressure) while it is out of the
@@ -110,11 +112,22 @@ class Gauges:
                     s["kind_own"], s["vx"], s["vz"], s["group"], s["vals"][:nfield], s["walls"],
                     kernel, h, mom)
         mom = reducer.sum(mom)
+        fluid_fraction = mom[:nq, 0]
+        if self.with_ghosts:
+            # the values from fluid and ghosts; the fluid fraction (wet or dry) stays the fluid's
+            both = np.empty((nq, mom.shape[1]))
+            mls_moments(qx[:nq], qz[:nq], view[0][:nq], view[1][:nq], qcell[:nq],
+                        nbr_start[:nq + 1], nbr, s["x"], s["z"], s["V"], s["kind_own_ghosts"],
+                        s["vx"], s["vz"], s["group"], s["vals"][:nfield], s["walls"], kernel,
+                        h, both)
+            values = reducer.sum(both)
+        else:
+            values = mom[:nq]
         out = np.empty((nfield, nq))
         status = np.empty(nq, dtype=np.int64)
-        mls_solve(np.ascontiguousarray(mom[:nq]), out, status)
+        mls_solve(np.ascontiguousarray(values), out, status)
         # out of the water: a linear MLS would extrapolate the pressure of the water below
-        out[:, mom[:nq, 0] < self.wet_min] = 0.0
+        out[:, fluid_fraction < self.wet_min] = 0.0
         velocity = out[1:3, vel].copy() if len(vel) else np.zeros((2, 0))
         return GaugeSample(out[0], self.elevation(mom[nq:, 0]), velocity)
 

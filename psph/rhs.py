@@ -93,6 +93,9 @@ class RightHandSide:
         kind = np.concatenate([np.zeros(nf, np.int8), np.ones(ng, np.int8)])
         # gauges sum over owned particles only; the ranks' moments are added afterwards
         kind_own = np.concatenate([np.zeros(nown, np.int8), np.ones(nf - nown + ng, np.int8)])
+        # the same with the ghosts this rank owns (output.gauge_sources = "fluid_and_ghosts")
+        kind_own_ghosts = kind_own.copy()
+        kind_own_ghosts[nf:][walls.owned] = 0
         group = np.concatenate([np.full(nf, -1, dtype=np.int64), gh["group"]])
         sx, sz = allx[order], allz[order]
         nbr_start, nbr = pair_list(allx[:nown], allz[:nown], cell_of[:nown], sx, sz,
@@ -107,7 +110,8 @@ class RightHandSide:
         node_lists = (node_cell,) + pair_list(node_x, node_z, node_cell, sx, sz,
                                               self.reach + SKIN * self.h, ncx, cell_start)
         return {"order": order, "cell_start": cell_start, "cell_of": cell_of, "inv": inv,
-                "kind": kind[order], "kind_own": kind_own[order], "group": group[order],
+                "kind": kind[order], "kind_own": kind_own[order],
+                "kind_own_ghosts": kind_own_ghosts[order], "group": group[order],
                 "nbr_start": nbr_start, "nbr": nbr, "wet_ghosts": wet,
                 "node_lists": node_lists, "bin_x": sx, "bin_z": sz}
 
@@ -145,7 +149,8 @@ class RightHandSide:
             "rho": rows[RHO], "V": rows[V], "vx": rows[VX], "vz": rows[VZ],
             # the MLS fields (p, u, w): the first three rows
             "vals": rows[:3],
-            "kind": b["kind"], "kind_own": b["kind_own"], "group": b["group"],
+            "kind": b["kind"], "kind_own": b["kind_own"],
+            "kind_own_ghosts": b["kind_own_ghosts"], "group": b["group"],
             "order": b["order"], "cell_start": b["cell_start"], "cell_of": b["cell_of"],
             "inv": b["inv"], "binning": b,
             "grid": walls.grid, "walls": walls.walls, "beta_halo": halo[6].copy(),
