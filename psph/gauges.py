@@ -89,10 +89,13 @@ class Gauges:
     def sample(self, s, view, reducer, kernel, h, cell):
         """Every gauge from the sorted sources ``s`` (:meth:`psph.rhs.RightHandSide.sources`).
 
-        Each rank sums the MLS moments of the particles it owns (``kind_own``); the sums are
-        added across ranks and solved (:func:`psph.kernels.mls.mls_solve`), so a gauge whose
-        support straddles a slab face gets exactly the one-rank answer, up to summation
-        order.  The wave gauges' elevation comes from the Shepard sums of the same moments.
+        Each rank sums the MLS moments of the particles it owns (``kind_own``), and for the
+        pressure points' values also of the ghosts it owns (``kind_own_ghosts``, with
+        ``output.gauge_sources = "fluid_and_ghosts"``); the sums are added across ranks and
+        solved (:func:`psph.kernels.mls.mls_solve`), so a gauge whose support straddles a
+        slab face gets exactly the one-rank answer, up to summation order.  The fluid's
+        Shepard sums give the wave gauges' elevation and tell a dry pressure point
+        (:meth:`set_open_fraction`).
         ``view``: the points' anchors.  Collective.  Returns a :class:`GaugeSample`.
         """
         qx, qz = self.query_points()
