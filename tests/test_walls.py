@@ -426,3 +426,26 @@ def test_a_piston_thinner_than_two_supports_with_the_flume_behind_it_is_warned()
     next(s for s in raw["solid"] if s["name"] == "paddle")["x"] = [-0.25, 0.0]
     warned = [w for w in sanity.scene_warnings(resolve(raw)) if "the piston" in w]
     assert len(warned) == 1 and "0.25 m thick" in warned[0] and "2 R = 0.32 m" in warned[0]
+
+
+@pytest.mark.parametrize("sources", ["fluid_and_ghosts", "fluid"])
+def test_gauges_on_a_thin_plate_read_their_own_side_and_zero_where_it_is_dry(sources):
+    """A plate 2 dx thick with water on its left only: the left face's gauges read the left
+    water's hydrostatic pressure (the start, within 1 % of rho0 g d), the dry right face's
+    read exactly 0 with either gauge source.  The left face's ghost layers reach through
+    the plate to the dry side carrying the left water's pressure; the visibility rule keeps
+    them out of the right face's MLS (docs/model.md, Gauges and Solid walls)."""
+    dx = 0.02
+    raw = cases.plate_tank(dx=dx, left_level=0.4, right_level=0.0, t_end=0.01)
+    raw["gauge"].append({"type": "wall", "name": "dry", "start": [0.5 + 2 * dx, dx],
+                         "end": [0.5 + 2 * dx, 0.3]})
+    raw["output"]["gauge_sources"] = sources
+    sim = Simulation(resolve(raw))
+    p = sim.sample_gauges()
+    names = np.array(sim.gauges.names)
+    left = np.char.startswith(names, "plate_left")
+    dry = np.char.startswith(names, "dry")
+    exact = 1000.0 * 9.81 * (0.4 - sim.gauges.z)
+    assert left.sum() >= 10 and dry.sum() >= 10
+    assert np.all(np.abs(p[left] - exact[left]) < 0.01 * 1000.0 * 9.81 * 0.4)
+    assert np.all(p[dry] == 0.0)
