@@ -300,11 +300,11 @@ SCHEMA = {
     "output": {
         "dir": (_str, "", "", "output directory (default runs/<scene name>); --out overrides"),
         "gauge_dt": (_num(0.0), 0.0, "s", "gauge sampling interval (0: every step)"),
-        "gauge_sources": (_choice("fluid_and_ghosts", "fluid"), "fluid_and_ghosts", "",
-                          "what the pressure gauges' MLS sums: the fluid and the walls' ghosts "
-                          "(a point on a wall is then the centre of a full support), or the "
-                          "fluid only (the edge of a half support, extrapolated; docs/model.md, "
-                          "Gauges)"),
+        "gauge_sources": (_choice("fluid", "fluid_and_ghosts"), "fluid", "",
+                          "what the pressure gauges' MLS sums: the fluid only, or the fluid and "
+                          "the walls' ghosts, which makes a point on a wall the centre of a "
+                          "full support: smoother at impacts (the dam-break scenes use it), "
+                          "biased within a support of the free surface (docs/model.md, Gauges)"),
         "progress_s": (_num(0.0), 5.0, "s", "wall-clock seconds between progress lines"),
         "particles": (_bool, True, "", "write particle snapshots to run.h5 (+ run.xdmf)"),
         "snapshot_dt": (_num(0.0), 0.0, "s", "simulated time between snapshots (0: t_end / 20)"),

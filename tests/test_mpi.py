@@ -101,6 +101,18 @@ def test_slotted_plate_across_slab_faces_same_on_n_ranks(tmp, ranks, cuts):
     _same(one, many)
 
 
+def test_gauges_with_ghosts_across_a_slab_face_same_on_two_ranks(tmp):
+    """``output.gauge_sources = "fluid_and_ghosts"``: each rank sums the ghosts it owns, so
+    the slotted plate's face gauges, with a slab face through the plate, equal the 1-rank
+    ones within round-off (a ghost counted twice or not at all would show at once)."""
+    extra = ("output.gauge_sources=fluid_and_ghosts",)
+    one = _advance(tmp, SLOTTED, 1, steps=20, extra=extra)
+    two = _advance(tmp, SLOTTED, 2, steps=20,
+                   extra=extra + ("parallel.cuts=[0.515]", "parallel.rebalance_every=0"))
+    _same(one, two)
+    assert np.abs(one["gauges"]).max() > 0
+
+
 def test_rank_that_raises_stops_the_whole_run(tmp_path):
     """Rank 1 raises at step 3: the job ends (no hang) with rank 1's message, non-zero
     status, and summary.json records the failure."""
