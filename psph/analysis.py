@@ -221,6 +221,12 @@ def wall_points(cols, prefix=None):
     return sorted(pts)
 
 
+def submerged_points(z_rel, amplitude):
+    """Mask of the wall points more than ``amplitude`` below the SWL (``z_rel``: heights above
+    it): those a wave of that amplitude never leaves dry."""
+    return np.asarray(z_rel) < -amplitude
+
+
 def wall_force(z_rel, dp):
     """F = integral of dp dz over the points at or below the SWL (trapezoid rule); ``z_rel``:
     the points' heights above the SWL, ``dp``: (n_samples, n_points) or (n_points,)."""

@@ -173,7 +173,8 @@ def standing_errors(run_dir, window=None):
     """Closed-tank standing wave: the relative errors of the period and of the wall force's
     first-harmonic amplitude against linear theory, and the fitted decay rate gamma over the
     viscous one 2 nu k^2 (nu = alpha h c0 / 8), from a damped-cosine fit to the force on the
-    wall gauges below the SWL (docs/oracles.md section 3)."""
+    wall gauges more than the wave's amplitude below the SWL, and the amplitude of the force
+    up to the SWL projected on it (docs/oracles.md section 3)."""
     run_dir = Path(run_dir)
     summ = json.loads((run_dir / "summary.json").read_text())
     scene = summ["resolved_scene"]
@@ -187,7 +188,12 @@ def standing_errors(run_dir, window=None):
     z = np.array([z_d * d for z_d, _ in pts]) + scene["water"]["bed"]
     dp = np.array([cols[n] for _, n in pts]).T
     sel = _window(t, window) & (t >= 0.5 * 2 * math.pi / omega0)
-    F = analysis.wall_force(z - (scene["water"]["bed"] + d), dp)
+    # omega and gamma from the points the troughs never uncover: one that reads 0 while dry
+    # (docs/model.md, Gauges) bends the force away from a damped cosine; the amplitude below
+    # is the force over every point up to the SWL, as before
+    z_rel = z - (scene["water"]["bed"] + d)
+    wet = analysis.submerged_points(z_rel, scene["initial"]["amplitude"])
+    F = analysis.wall_force(z_rel[wet], dp[:, wet])
     if sel.sum() < 8:
         return {}
     fit = analysis.fit_damped_cosine(t[sel], F[sel], omega0)
