@@ -163,6 +163,9 @@ def open_fraction(px, pz, ax, az, polygons, radius, weight, rings=24, rays=96):
     pz = np.atleast_1d(np.asarray(pz, dtype=np.float64))
     ax = np.atleast_1d(np.asarray(ax, dtype=np.float64))
     az = np.atleast_1d(np.asarray(az, dtype=np.float64))
+    out = np.ones(len(px))
+    if len(px) == 0:
+        return out
     r = (np.arange(rings) + 0.5) * radius / rings
     th = (np.arange(rays) + 0.5) * 2.0 * math.pi / rays
     dr, dth = radius / rings, 2.0 * math.pi / rays
@@ -171,14 +174,13 @@ def open_fraction(px, pz, ax, az, polygons, radius, weight, rings=24, rays=96):
     oz = (r[:, None] * np.sin(th)[None, :]).ravel()
     w = w.ravel()
     segments = union_boundary(polygons) if len(polygons) else np.zeros((0, 2, 2))
-    out = np.ones(len(px))
+    mid = segments.mean(axis=1)
+    half = 0.5 * np.linalg.norm(segments[:, 1] - segments[:, 0], axis=1)
     for k in range(len(px)):
         qx, qz = px[k] + ox, pz[k] + oz
         blocked = inside_any(qx, qz, polygons)
         if len(segments):
             # only the boundary pieces within reach of this disc can hide part of it
-            mid = segments.mean(axis=1)
-            half = 0.5 * np.linalg.norm(segments[:, 1] - segments[:, 0], axis=1)
             near = np.hypot(mid[:, 0] - px[k], mid[:, 1] - pz[k]) <= radius + half + 1e-12
             free = ~blocked
             blocked[free] = _crosses_any(ax[k], az[k], qx[free], qz[free], segments[near])
