@@ -287,6 +287,71 @@ def region_lattice(poly, dx):
     return lo[0], lo[1], (hi[0] - lo[0]) / ni, (hi[1] - lo[1]) / nk, ni, nk
 
 
+def _fitted_lines(lo, hi, dx, walls):
+    """Cell edges from ``lo`` to ``hi`` at about ``dx``: uniform (``n = round((hi - lo) / dx)``
+    cells) unless a wall coordinate in ``walls`` falls off those edges; then each stretch
+    between consecutive edges of {lo, every wall coordinate inside, hi} gets its own
+    round(width / dx) cells, a wall that would leave a stretch under dx/2 staying off them.
+    Returns the cells' centres and widths."""
+    n = max(int(round((hi - lo) / dx)), 1)
+    s = (hi - lo) / n
+    tol = 1e-9 * max(1.0, abs(lo), abs(hi))
+    cuts = []
+    for c in np.unique(np.asarray(walls, dtype=np.float64)):
+        if lo + tol < c < hi - tol and (not cuts or c - cuts[-1] > tol):
+            cuts.append(float(c))
+    # the stretches move every edge, so once one wall is off the uniform edges all are cut
+    if all(abs((c - lo) / s - round((c - lo) / s)) * s <= tol for c in cuts):
+        return lo + (np.arange(n) + 0.5) * s, np.full(n, s)
+    ends = [lo] + cuts + [hi]
+    # a stretch under half a spacing would hold a row of slivers: its wall stays off the lines
+    while len(ends) > 2:
+        w = np.diff(ends)
+        k = int(np.argmin(w))
+        if w[k] >= 0.5 * dx:
+            break
+        del ends[k + 1 if k + 1 < len(ends) - 1 else k]
+    centres, widths = [], []
+    for a, b in zip(ends[:-1], ends[1:]):
+        m = max(int(round((b - a) / dx)), 1)
+        centres.append(a + (np.arange(m) + 0.5) * ((b - a) / m))
+        widths.append(np.full(m, (b - a) / m))
+    return np.concatenate(centres), np.concatenate(widths)
+
+
+def region_lines(poly, dx, segments=None):
+    """The node lines of one fluid region: column centres and widths, row centres and
+    heights (:func:`region_lattice`'s spacing), with the solids' faces on either axis
+    inside the region's bounding box fitted too.
+
+    A face parallel to an axis that stands inside the region off the lattice's cell edges
+    (a submerged block, a plate the region was drawn across) would leave its first nodes
+    anywhere from half a spacing to one and a half spacings away from it.  Such a face's
+    coordinate becomes a cell edge: the stretch between it and the next edge gets
+    round(width / dx) cells of its own width, so the first node in front of every such
+    face stands half a cell from it, as against a region's own side.  The faces that end on
+    the region's edge count too: two regions that meet at an opening (the sea and a slot)
+    are then cut at the opening's edges alike, and their rows continue through it.
+    ``segments`` (m, 2, 2): the solids' boundary (None: none).  Returns ``(xc, wx, zc,
+    wz)``.
+    """
+    lo = poly.min(axis=0)
+    hi = poly.max(axis=0)
+    xw, zw = [], []
+    if segments is not None and len(segments):
+        a, b = segments[:, 0], segments[:, 1]
+        tol = 1e-9 * max(1.0, float(np.abs(segments).max()))
+        vertical = np.abs(a[:, 0] - b[:, 0]) < tol
+        horizontal = np.abs(a[:, 1] - b[:, 1]) < tol
+        zlo, zhi = np.minimum(a[:, 1], b[:, 1]), np.maximum(a[:, 1], b[:, 1])
+        xlo, xhi = np.minimum(a[:, 0], b[:, 0]), np.maximum(a[:, 0], b[:, 0])
+        # faces that end on the region's edge count: they are the edges of its openings,
+        # and the region beyond the opening is cut at them too, so the rows line up there
+        xw = a[vertical & (zhi >= lo[1] - tol) & (zlo <= hi[1] + tol), 0]
+        zw = a[horizontal & (xhi >= lo[0] - tol) & (xlo <= hi[0] + tol), 1]
+    return _fitted_lines(lo[0], hi[0], dx, xw) + _fitted_lines(lo[1], hi[1], dx, zw)
+
+
 def polygon_area(poly):
     """Area of a simple polygon (shoelace formula)."""
     x, z = poly[:, 0], poly[:, 1]
@@ -337,7 +402,8 @@ def fluid_particles(regions, solids, dx, window=None, surfaces=None, complete=Fa
     Returns a dict of arrays sorted by id: ``id, x, z``, ``vol`` (the node's cell area
     sx sz), ``surface`` and ``bottom`` (the top and foot of its column of the region: highest
     node + sz/2 and lowest node - sz/2; a hydrostatic start measures depth from the one and
-    compresses the column towards the other).  ``surfaces``: per region, the free-surface
+    compresses the column towards the other; a column whose top cell ends under a solid
+    hangs from the region's top instead).  ``surfaces``: per region, the free-surface
     height its columns hang from instead of their top (None: the top), for water enclosed
     below the still-water level (a caisson's slot).
     """
@@ -345,20 +411,20 @@ def fluid_particles(regions, solids, dx, window=None, surfaces=None, complete=Fa
     out = {k: [] for k in keys}
     segments = union_boundary(solids) if solids else np.zeros((0, 2, 2))
     for r, poly in enumerate(regions):
-        x0, z0, sx, sz, ni, nk = region_lattice(poly, dx)
+        xc, wx, zc, wz = region_lines(poly, dx, segments)
+        ni, nk = len(xc), len(zc)
         i = np.arange(ni)
-        xs = x0 + (i + 0.5) * sx
         added = None
         if complete and len(segments):
-            added = _completion(poly, regions[:r], solids, segments, x0, z0, sx, sz, ni, nk)
-        i = i[_in_window(xs, window)]
+            added = _completion(poly, regions[:r], solids, segments, xc, wx, zc, wz)
+        i = i[_in_window(xc, window)]
         if len(i) == 0:
             continue
         ii, kk = np.meshgrid(i, np.arange(nk))
         ii = ii.ravel()
         kk = kk.ravel()
-        x = x0 + (ii + 0.5) * sx
-        z = z0 + (kk + 0.5) * sz
+        x = xc[ii]
+        z = zc[kk]
         keep = points_in_polygon(x, z, poly)
         if solids:
             keep &= ~inside_any(x, z, solids)
@@ -369,7 +435,7 @@ def fluid_particles(regions, solids, dx, window=None, surfaces=None, complete=Fa
         ii, kk, x, z = ii[keep], kk[keep], x[keep], z[keep]
         if len(segments) and len(x):
             _, dist, _ = nearest_on_segments(x, z, segments)
-            ok = dist >= 0.5 * min(sx, sz) * (1 - 1e-6)
+            ok = dist >= 0.5 * np.minimum(wx[ii], wz[kk]) * (1 - 1e-6)
             if added is not None:
                 node = kk * ni + ii
                 extra = added[0][node]
@@ -381,15 +447,25 @@ def fluid_particles(regions, solids, dx, window=None, surfaces=None, complete=Fa
                          | ii.astype(np.int64))
         out["x"].append(x)
         out["z"].append(z)
-        out["vol"].append(np.full(len(x), sx * sz))
+        out["vol"].append(wx[ii] * wz[kk])
+        # the column's top and foot from its lattice rows: a node given back may stand off them
         top = np.full(ni, -np.inf)
-        zl = z0 + (kk + 0.5) * sz  # the lattice rows: a node given back may stand off them
-        np.maximum.at(top, ii, zl)
+        np.maximum.at(top, ii, zc[kk] + 0.5 * wz[kk])
         foot = np.full(ni, np.inf)
-        np.minimum.at(foot, ii, zl)
+        np.minimum.at(foot, ii, zc[kk] - 0.5 * wz[kk])
         level = surfaces[r] if surfaces is not None else None
-        out["surface"].append(top[ii] + 0.5 * sz if level is None else np.full(len(x), level))
-        out["bottom"].append(foot[ii] - 0.5 * sz)
+        if level is None:
+            # a column that ends under a solid (a slot, water under a plate) is not its own
+            # free surface: it hangs from the region's top, as the water beside it does
+            cols = np.unique(ii)
+            above = top[cols] + 0.25 * float(wz.min())
+            capped = np.zeros(ni, dtype=bool)
+            capped[cols] = inside_any(xc[cols], above, solids) if solids else False
+            column_top = np.where(capped, float(poly[:, 1].max()), top)
+            out["surface"].append(column_top[ii])
+        else:
+            out["surface"].append(np.full(len(x), level))
+        out["bottom"].append(foot[ii])
     if not out["id"]:
         return {"id": np.zeros(0, dtype=np.int64)} | {k: np.zeros(0) for k in keys[1:]}
     ids = np.concatenate(out["id"])
@@ -399,20 +475,23 @@ def fluid_particles(regions, solids, dx, window=None, surfaces=None, complete=Fa
 
 # ---------------------------------------------------------------------------- wall faces
 
-def _completion(poly, earlier, solids, segments, x0, z0, sx, sz, ni, nk):
+def _completion(poly, earlier, solids, segments, xc, wx, zc, wz):
     """The nodes of a region's lattice that :func:`fluid_particles` gives back with
     ``complete``: a mask over the whole lattice (index k ni + i) and, per lattice node,
     where an added one starts: moved along the wall's normal to half a spacing from it.
 
     Candidates are the nodes inside the region (or on its edge) and outside the solids (or
-    on their boundary) that lie nearer to a wall than half a spacing.
+    on their boundary) that lie nearer to a wall than half a spacing.  ``xc, wx, zc, wz``:
+    the region's node lines (:func:`region_lines`).
     """
+    ni, nk = len(xc), len(zc)
+    sx, sz = float(wx.min()), float(wz.min())
     tiny = 1e-6 * min(sx, sz)
     ii, kk = np.meshgrid(np.arange(ni), np.arange(nk))
     ii = ii.ravel()
     kk = kk.ravel()
-    x = x0 + (ii + 0.5) * sx
-    z = z0 + (kk + 0.5) * sz
+    x = xc[ii]
+    z = zc[kk]
     edges = np.stack([poly, np.roll(poly, -1, axis=0)], axis=1)
     on_edge = distance_to_segments(x, z, edges) < tiny
     foot, dist, seg = nearest_on_segments(x, z, segments)
@@ -577,6 +656,14 @@ def wall_faces(solids, wet_box, dx, depth, neighbours=()):
             if i != j and np.linalg.norm(b[i] - a[j]) < tol and nxt[i] < 0 and prv[j] < 0:
                 nxt[i] = j
                 prv[j] = i
+    # a vertex is one point: edges split where polygons cross end within round-off of each
+    # other, and the visibility rule recognises a corner by its faces' equal end points
+    for i in range(m):
+        if nxt[i] >= 0:
+            b[i] = a[nxt[i]]
+    length = np.linalg.norm(b - a, axis=1)
+    t = (b - a) / np.maximum(length, 1e-300)[:, None]
+    n = np.stack([-t[:, 1], t[:, 0]], axis=1)
     sal_next = np.zeros(m, dtype=bool)
     for i in range(m):
         if nxt[i] >= 0:

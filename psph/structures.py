@@ -175,19 +175,15 @@ def caisson_gauges(c, layout, dx, depth):
 
 
 def caisson_water(c, layout, dx):
-    """Fluid rectangles of still water in the chamber and in the submerged part of each slot,
-    each on its own lattice, so that the water starts half a spacing from every face.  A
-    slot's wet part lower than 3/4 dx (a slot at the SWL) is left dry.  ``surface``: the
-    SWL, from which their hydrostatic start hangs (a slot's top is a ceiling, not a surface)."""
+    """Still water in the chamber and the slots: one rectangle from the seaward face to the
+    back wall and from the bed to the SWL, whose solid parts hold no particle.  Its node
+    lines are cut at every face of the caisson (:func:`psph.geometry.region_lines`), as the
+    sea's region in front of it is, so the rows run on through the slots and the water
+    starts half a spacing from every face.  ``surface``: the SWL, from which its hydrostatic
+    start hangs (a slot's top is a ceiling, not a surface)."""
     L = layout
-    out = [{"type": "rectangle", "x": [L["x_front"], L["x_back"]], "z": [L["z_floor"], L["swl"]],
-            "surface": L["swl"]}]
-    for lo, hi in L["holes"]:
-        top = min(hi, L["swl"])
-        if top - lo >= 0.75 * dx:
-            out.append({"type": "rectangle", "x": [L["x_sea"], L["x_front"]], "z": [lo, top],
-                        "surface": L["swl"]})
-    return out
+    return [{"type": "rectangle", "x": [L["x_sea"], L["x_back"]], "z": [L["z_bed"], L["swl"]],
+             "surface": L["swl"]}]
 
 
 def expand(scene):

@@ -43,10 +43,12 @@ def test_caisson_pieces_have_the_porosity_and_the_slots_asked_for(holes, centres
     names = [s["name"] for s in solids]
     assert {"caisson:base", "caisson:back", "caisson:cover"} <= set(names)
     assert all(s["structure"] for s in solids if s["name"].startswith("caisson:"))
-    # the water of the chamber and of the submerged slots is drawn; a slot above the SWL is not
+    # the water of the chamber and the slots: one region, seaward face to back wall, bed to
+    # SWL, hanging from the SWL (its node lines cut at the caisson's faces)
     wet = [f for f in structures.fluid_entries(scene) if f.get("surface") is not None]
-    assert len(wet) == 1 + sum(min(hi, 0.4) - lo >= 0.75 * scene["numerics"]["dx"]
-                               for lo, hi in L["holes"])
+    assert len(wet) == 1 and wet[0]["surface"] == 0.4
+    assert wet[0]["x"] == pytest.approx([L["x_sea"], L["x_back"]])
+    assert wet[0]["z"] == pytest.approx([L["z_bed"], L["swl"]])
 
 
 def test_caisson_gauges_cover_every_face_and_lie_on_it():
@@ -127,17 +129,20 @@ def test_goda_pressures_are_ordered_and_scale_with_height():
 @pytest.mark.slow
 def test_caisson_at_rest_stays_at_rest():
     """Still water against perforated caisson 1 (slots 2.1 dx, front wall 2.25 dx): every
-    face gauge reads its hydrostatic pressure and the water stays nearly at rest through
-    the slots (tolerances: docs/validation/perforated.md, "At rest")."""
+    face gauge reads its hydrostatic pressure within 1.5 % of rho g d, no particle is put
+    back out of a solid and the water stays at rest through the slots (docs/validation/
+    perforated.md, "At rest": 1.0 % and 0.016 sqrt(g d) at 2 s; with the sea, the slots
+    and the chamber on lattices of their own, 7-10 % at the lips, 45 wall returns and
+    0.06 sqrt(g d))."""
     r = cases.run_at_rest(cases.caisson_tank(t_end=1.0), window=0.3)
     wet = r["exact"] > 0
     names = np.array(r["names"])
     faces = np.array([n.split(":")[1] for n in names])
-    for face in ("sea", "back", "floor"):
+    for face in ("sea", "front", "back", "floor"):
         m = wet & (faces == face)
-        assert np.median(np.abs(r["err"][m])) < 0.01, face
-    assert r["inside"] == 0 and r["mass_drift"] < 1e-12
-    assert r["umax"] < 0.1
+        assert np.abs(r["err"][m]).max() < 0.015, (face, np.abs(r["err"][m]).max())
+    assert r["inside"] == 0 and r["mass_drift"] < 1e-12 and r["wall_returns"] == 0
+    assert r["umax"] < 0.03, r["umax"]
 
 
 @pytest.mark.slow
