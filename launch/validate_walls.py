@@ -70,6 +70,12 @@ runs += [("plate 2 dx, 0.4 / 0.25 m", cases.plate_tank(t_end=1.0), low),
          ("slope 1:2", cases.slope_tank(2.0, t_end=1.5 if quick else None), None),
          ("slope 1:1", cases.slope_tank(1.0, t_end=1.5 if quick else None), None),
          ("V tank 45 deg", cases.v_tank(t_end=1.5 if quick else None), None)]
+# solids drawn inside one fluid region, their faces off its lattice (x = 0.5 m = 37.5 dx)
+DX_BLOCK = 0.4 / 30
+runs += [(f"block {w:g} dx in one region", cases.block_tank(w * DX_BLOCK, t_end=1.0 if quick else 2.0),
+          None) for w in (8.5, 2.25)]
+runs += [("plate 2.25 dx with a 2.1 dx slot, one region",
+          cases.block_tank(2.25 * DX_BLOCK, slot=(0.26, 0.288), t_end=1.0 if quick else 2.0), None)]
 
 
 def run_cases(ghost_volume):

@@ -148,6 +148,41 @@ def plate_tank(dx=0.02, left_level=0.4, right_level=0.25, thickness=None, t_end=
     }
 
 
+def block_tank(width, dx=0.4 / 30, depth=0.4, top=0.3, x0=0.5, slot=None, t_end=2.0):
+    """Still water ``depth`` deep in a 1 m tank drawn as *one* fluid region over a solid
+    ``width`` wide standing on the floor from ``x0``: a submerged block up to ``top``, or,
+    with ``slot = (z0, z1)``, a plate rising above the water with an opening through it.
+    Its faces miss the region's uniform lattice (x0 = 37.5 dx at the default dx), so the
+    fill's node lines are cut at them (docs/model.md, Solid walls, item 5).  Wall gauges every
+    dx on the solid's two side faces below ``top`` (``left``, ``right``) and, for a block,
+    along its top (``top``)."""
+    xb = x0 + width
+    solids = _tank_solids(0.0, 1.0, 0.0, 1.5 * depth)
+    if slot is None:
+        solids.append({"type": "rectangle", "name": "block", "x": [x0, xb], "z": [-WALL, top]})
+    else:
+        top = depth
+        solids.append({"type": "rectangle", "name": "plate_low", "x": [x0, xb],
+                       "z": [-WALL, slot[0]]})
+        solids.append({"type": "rectangle", "name": "plate_high", "x": [x0, xb],
+                       "z": [slot[1], 1.5 * depth]})
+    gauges = [{"type": "wall", "name": "left", "start": [x0, dx], "end": [x0, top - dx]},
+              {"type": "wall", "name": "right", "start": [xb, dx], "end": [xb, top - dx]}]
+    if slot is None:
+        gauges.append({"type": "wall", "name": "top", "start": [x0 + 0.5 * dx, top],
+                       "end": [xb - 0.5 * dx, top]})
+    return {
+        "scene": {"name": "block_tank"},
+        "time": {"t_end": t_end},
+        "numerics": {"dx": dx, "diffusion": "AN"},
+        "water": {"depth": depth},
+        "fluid": [{"type": "rectangle", "x": [0.0, 1.0], "z": [0.0, depth]}],
+        "solid": solids,
+        "gauge": gauges,
+        "output": {"gauge_dt": 0.02},
+    }
+
+
 def step_tank(dx=0.025, depth=0.6, step_height=0.25, t_end=None):
     """A hydrostatic tank 1.2 m long with a step (0.6 m long, ``step_height`` high) on the right
     half of its floor: a re-entrant corner at the step's foot, a salient one at its edge.

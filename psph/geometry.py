@@ -385,7 +385,8 @@ def _wet_area(poly, excluded, dx, sub=16):
 def fluid_particles(regions, solids, dx, window=None, surfaces=None, complete=False):
     """Fluid particles filling the regions, outside every solid.
 
-    Each region is filled on its own lattice (:func:`region_lattice`); a node is dropped if it
+    Each region is filled on its own lattice (:func:`region_lattice`), its node lines cut at
+    the axis-aligned faces inside it (:func:`region_lines`); a node is dropped if it
     lies inside a solid, inside an earlier region (overlaps are filled once), or nearer to a
     solid boundary than half its spacing (less a small tolerance).  With ``window = (xlo,
     xhi)`` only the nodes with xlo <= x < xhi are built (a rank's slab): ids and positions are

@@ -203,7 +203,7 @@ def expand(scene):
 
 def fluid_entries(scene):
     """The structures' water (chambers, slots) followed by the scene's ``[[fluid]]`` regions:
-    a region drawn over a chamber leaves it to the chamber's own lattice (earlier regions
+    a region drawn over a caisson leaves its water to the caisson's region (earlier regions
     win overlaps, :func:`psph.geometry.fluid_particles`)."""
     return expand(scene)[0] + list(scene["fluid"])
 

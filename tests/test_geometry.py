@@ -233,3 +233,78 @@ def test_open_fraction_is_one_in_open_water_a_half_on_a_face_a_quarter_in_a_corn
     g = geometry.open_fraction([0.5], [0.5], [0.5 - 1e-5], [0.5], polys[:2], 3 * h,
                                lambda r: W_array(r, h))
     assert g[0] == pytest.approx(1.0, abs=1e-3)
+
+
+def _block_scene(width_dx, dx=0.4 / 30):
+    """A 1 m tank filled as one region to 0.4 m, with a block ``width_dx`` dx wide standing on
+    its floor from x = 0.5 m up to z = 0.3 m: its faces miss the region's uniform lattice."""
+    xb = 0.5 + width_dx * dx
+    solids = _tank(0.15) + [geometry.rectangle(0.5, xb, -0.15, 0.3)]
+    return [geometry.rectangle(0.0, 1.0, 0.0, 0.4)], solids, xb
+
+
+@pytest.mark.parametrize("width_dx", [2.25, 8.5])
+def test_a_region_drawn_across_a_block_starts_half_a_cell_from_each_face(width_dx):
+    """A block inside one fluid region: on the uniform lattice its left face x = 0.5 m = 37.5
+    dx falls on a node line, the nodes there are dropped, and the water beside it starts a
+    whole spacing away (the gap that made the still water rush in at 7 g).  With the node
+    lines cut at the block's faces, the first column on either side and the first row over
+    the top stand half their own cell from the face, and the cells tile the water exactly."""
+    dx = 0.4 / 30
+    regions, solids, xb = _block_scene(width_dx, dx)
+    f = geometry.fluid_particles(regions, solids, dx)
+    low = f["z"] < 0.3
+    left = f["x"][low & (f["x"] < 0.5)].max()
+    right = f["x"][low & (f["x"] > xb)].min()
+    over = f["z"][(f["x"] > 0.5) & (f["x"] < xb)].min()
+    xc, wx, zc, wz = geometry.region_lines(regions[0], dx, geometry.union_boundary(solids))
+    wide = wx[np.searchsorted(xc, [left, right])]
+    assert 0.5 - left == pytest.approx(0.5 * wide[0], rel=1e-9)
+    assert right - xb == pytest.approx(0.5 * wide[1], rel=1e-9)
+    assert over - 0.3 == pytest.approx(0.5 * wz[np.searchsorted(zc, over)], rel=1e-9)
+    # a stretch w wide holds round(w / dx) cells: here all within dx / 4 of dx (over the
+    # 2.25 dx block, 2 cells 1.125 dx wide); the water's area held exactly
+    assert np.all(np.abs(wx / dx - 1) <= 0.25 + 1e-9) and np.all(np.abs(wz / dx - 1) <= 0.25 + 1e-9)
+    assert f["vol"].sum() == pytest.approx(0.4 - width_dx * dx * 0.3, rel=1e-12)
+    # a region whose solids all lie on its cell edges keeps the uniform lattice to the bit
+    x0, z0, sx, sz, ni, nk = geometry.region_lattice(regions[0], dx)
+    xc, wx, zc, wz = geometry.region_lines(regions[0], dx, geometry.union_boundary(_tank(0.15)))
+    assert np.array_equal(xc, x0 + (np.arange(ni) + 0.5) * sx) and np.all(wx == sx)
+
+
+def test_a_wall_that_would_leave_a_sliver_stays_off_the_lines():
+    """A face 0.3 dx below the region's top would cut a row of cells 0.3 dx high across the
+    whole region: it is left off the lines, the rest are cut."""
+    dx = 0.02
+    xc, wx, zc, wz = geometry.region_lines(
+        geometry.rectangle(0.0, 1.0, 0.0, 0.4), dx,
+        geometry.union_boundary([geometry.rectangle(0.5, 0.53, 0.251, 0.394)]))
+    edges = np.concatenate([zc - 0.5 * wz, [zc[-1] + 0.5 * wz[-1]]])
+    assert np.any(np.isclose(edges, 0.251)) and not np.any(np.isclose(edges, 0.394))
+    assert wz.min() > 0.5 * dx and np.any(np.isclose(xc - 0.5 * wx, 0.5))
+
+
+def test_a_column_under_a_solid_hangs_from_the_region_s_top():
+    """Water in a slot through a plate, filled with the region around it: the slot's columns
+    end under the plate's upper piece, so a hydrostatic start takes them from the region's
+    top (0.4 m), like the water on either side, not from the slot's ceiling."""
+    dx = 0.4 / 30
+    solids = _tank(0.15) + [geometry.rectangle(0.5, 0.53, -0.15, 0.26),
+                            geometry.rectangle(0.5, 0.53, 0.29, 0.6)]
+    f = geometry.fluid_particles([geometry.rectangle(0.0, 1.0, 0.0, 0.4)], solids, dx)
+    slot = (f["x"] > 0.5) & (f["x"] < 0.53)
+    assert slot.sum() == 4 and np.all(f["z"][slot] > 0.26) and np.all(f["z"][slot] < 0.29)
+    assert np.allclose(f["surface"], 0.4) and np.allclose(f["bottom"][slot], 0.26)
+
+
+def test_faces_that_meet_share_their_vertex_to_the_bit():
+    """A block standing on the floor: its side edges are cut where they cross the floor's
+    top, and the pieces' ends came out 6e-17 m apart at the block's crest, which the
+    visibility rule (a corner is two faces with equal end points) then took for a wall.
+    Every face's end is now the next face's start, exactly."""
+    _, solids, _ = _block_scene(8.5)
+    f = geometry.wall_faces(solids, (-0.15, 1.15, -0.15), 0.4 / 30, 0.0711)
+    nxt = f["next"]
+    assert np.sum(nxt >= 0) >= 4
+    for i in np.flatnonzero(nxt >= 0):
+        assert np.array_equal(f["b"][i], f["a"][nxt[i]])

@@ -449,3 +449,23 @@ def test_gauges_on_a_thin_plate_read_their_own_side_and_zero_where_it_is_dry(sou
     assert left.sum() >= 10 and dry.sum() >= 10
     assert np.all(np.abs(p[left] - exact[left]) < 0.01 * 1000.0 * 9.81 * 0.4)
     assert np.all(p[dry] == 0.0)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("width_dx, slot, bound", [(8.5, None, 0.012), (2.25, None, 0.012),
+                                                   (2.25, (0.26, 0.288), 0.025)])
+def test_still_water_round_a_solid_drawn_inside_one_region_stays_at_rest(width_dx, slot, bound):
+    """A block on the floor, or a 2.25 dx plate with a 2.1 dx slot, inside one fluid region
+    whose lattice its faces miss (x = 0.5 m = 37.5 dx).  On the uniform lattice the water
+    beside the left face started a spacing away and, over 1 s, reached 0.21-0.39 sqrt(g d)
+    with 93-148 wall returns and gauges 17-41 % off (docs/validation/walls.md).  With the
+    node lines cut at the faces: no wall return, below 0.03 sqrt(g d) (measured 0.010-0.019),
+    every face gauge within 1.2 % of rho g (d - z) (0.66-0.79 %) and the slotted plate's,
+    lips included, within 2.5 % (1.77 %).  The 1 s is the test's: by 2 s the two 2.25 dx
+    solids move at 0.07-0.08 sqrt(g d) and the slotted plate loses particles into its lips
+    (33 wall returns), the open item of docs/validation/walls.md ("Thin solids' corners")."""
+    dx = 0.4 / 30
+    r = cases.run_at_rest(cases.block_tank(width_dx * dx, slot=slot, t_end=1.0))
+    assert r["wall_returns"] == 0 and r["inside"] == 0 and r["mass_drift"] < 1e-12
+    assert r["umax"] < 0.03, r["umax"]
+    assert np.abs(r["err"]).max() < bound, np.abs(r["err"]).max()
