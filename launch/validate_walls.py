@@ -1,6 +1,6 @@
 """Regenerate docs/validation/walls.md: still water against walls off the lattice, slopes, a
 step, thin plates and a slot (the cases of psph.cases), each with both ghost volumes
-(``numerics.ghost_volume``).  Serial; about 7 minutes on the 2-core VM.
+(``numerics.ghost_volume``).  Serial; about 13 minutes on the 2-core VM.
 ``.venv/bin/python launch/validate_walls.py [--quick] [--contact]``
 
 ``--contact`` instead regenerates the "Wall contact" table: the shipped piston and caisson
