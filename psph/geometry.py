@@ -647,9 +647,6 @@ def wall_faces(solids, wet_box, dx, depth, neighbours=()):
     m = len(segs)
     a = segs[:, 0, :].copy()
     b = segs[:, 1, :].copy()
-    length = np.linalg.norm(b - a, axis=1)
-    t = (b - a) / np.maximum(length, 1e-300)[:, None]
-    n = np.stack([-t[:, 1], t[:, 0]], axis=1)
     nxt = np.full(m, -1, dtype=np.int64)
     prv = np.full(m, -1, dtype=np.int64)
     for i in range(m):

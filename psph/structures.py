@@ -174,7 +174,7 @@ def caisson_gauges(c, layout, dx, depth):
     return out
 
 
-def caisson_water(c, layout, dx):
+def caisson_water(layout):
     """Still water in the chamber and the slots: one rectangle from the seaward face to the
     back wall and from the bed to the SWL, whose solid parts hold no particle.  Its node
     lines are cut at every face of the caisson (:func:`psph.geometry.region_lines`), as the
@@ -195,7 +195,7 @@ def expand(scene):
         layout = caisson_layout(c, bed, depth)
         solids += caisson_solids(c, layout)
         if c["fill"]:
-            fluid += caisson_water(c, layout, dx)
+            fluid += caisson_water(layout)
         if c["gauges"]:
             gauges += caisson_gauges(c, layout, dx, depth)
     return fluid, solids, gauges
