@@ -156,6 +156,7 @@ class Boundaries:
         self.piston_index = piston_index
         self.stroke = stroke
         self.fixed = [p for i, p in enumerate(solids) if i != piston_index]
+        self.wet_box = wet_box
         tables = [geometry.wall_faces(self.fixed, wet_box, dx, self.depth)]
         if piston_index is not None:
             tables.append(geometry.wall_faces([solids[piston_index]], wet_box, dx, self.depth,
@@ -192,7 +193,8 @@ class Boundaries:
         parts = []
         allows = []
         fixed_gh, fixed_allow = geometry.face_ghosts(self._tables[0], self.dx, self.depth,
-                                                     window=window, solids=self.fixed)
+                                                     window=window, solids=self.fixed,
+                                                     wet_box=self.wet_box)
         parts.append(fixed_gh)
         allows.append(fixed_allow)
         moving = [np.zeros(len(fixed_gh["x"]), dtype=bool)]

@@ -701,7 +701,9 @@ def concat_faces(*face_sets):
 #: Ghost ids: GHOST_ID_BASE + group << 24 + k << 8 + l (k along the face, l the layer).
 GHOST_ID_BASE = np.int64(1) << np.int64(62)
 #: Columns of a group's row in the visibility table (see :func:`face_ghosts`).
-ALLOW_COLUMNS = 5
+ALLOW_COLUMNS = 6
+#: Column of the visibility table that marks a *stand-in* group (see :func:`face_ghosts`).
+STAND_IN = 5
 #: Offset of a ghost's visibility anchor from its face, in units of dx, into the fluid.
 ANCHOR_EPS = 1e-3
 _GHOST_KEYS = ("x", "z", "node_x", "node_z", "nx", "nz", "ds", "dn", "vol", "anchor_x",
@@ -741,7 +743,7 @@ def _ghost_rows(pos, node, nrm, ds, vol, anchor, group, k, layer, dn=None):
             + (k.astype(np.int64) << np.int64(8)) + layer.astype(np.int64)}
 
 
-def face_ghosts(faces, dx, depth, window=None, face_ids=None, solids=None):
+def face_ghosts(faces, dx, depth, window=None, face_ids=None, solids=None, wet_box=None):
     """Ghost particles for every face and every re-entrant vertex of a face table.
 
     Face ghosts: at feet ``a + (k + 1/2) s t`` (s = L/round(L/dx)) and depths ``(l + 1/2) dx``
@@ -765,9 +767,18 @@ def face_ghosts(faces, dx, depth, window=None, face_ids=None, solids=None):
     wedge ghost is the point reflection of its node through v (ds = |ghost - v|), up to a
     radius depth + dx/2.
 
-    Groups: face i is group i, wedge w is group m + w (m faces).  ``solids`` is accepted for
-    callers that pass it and not needed.  ``face_ids`` (optional) renumbers faces in the
-    returned ``allow`` table (for joined tables).
+    Stand-ins: a thin face's layers reach past the solid's far face into water.  A ghost
+    there stands where real water is; a fluid particle that sees that spot directly (as it
+    would see a fluid particle there) takes the water, not the ghost, so the spot is not
+    counted twice (round the end of a thin plate, over its top).  Such ghosts, found with
+    ``solids`` and ``wet_box`` (:func:`reachable`; without them none is marked), form face
+    i's *stand-in group* m + w_total + i, whose row repeats face i's with column
+    :data:`STAND_IN` set.  The numbering does not depend on ``window``, so every rank gives
+    a ghost the same group and id.
+
+    Groups: face i is group i, wedge w is group m + w (m faces), stand-ins as above.
+    ``face_ids`` (optional) renumbers faces in the returned ``allow`` table (for joined
+    tables).
 
     Returns
     -------
@@ -778,7 +789,8 @@ def face_ghosts(faces, dx, depth, window=None, face_ids=None, solids=None):
     allow : int64[groups, ALLOW_COLUMNS]
         Per group: the faces a pair with one of its ghosts may cross (columns 0-1: a face
         group its face, a wedge its two faces), the group's face (column 2; -1 for a wedge)
-        and that face's rivals across salient vertices (columns 3-4); -1 pads.
+        and that face's rivals across salient vertices (columns 3-4); -1 pads; column 5
+        (:data:`STAND_IN`) is 1 for a stand-in group, else 0.
     """
     m = len(faces["length"])
     fid = np.arange(m) if face_ids is None else np.asarray(face_ids)
@@ -786,6 +798,7 @@ def face_ghosts(faces, dx, depth, window=None, face_ids=None, solids=None):
     eps = ANCHOR_EPS * dx
     rows = []
     allow = []
+    stand_in = []
     a, b, t, n = faces["a"], faces["b"], faces["t"], faces["n"]
     for i in range(m):
         ns = max(int(round(faces["length"][i] / dx)), 1)
@@ -807,7 +820,10 @@ def face_ghosts(faces, dx, depth, window=None, face_ids=None, solids=None):
         rivals = [fid[j] for j, sal in ((faces["prev"][i], faces["salient_prev"][i]),
                                         (faces["next"][i], faces["salient_next"][i]))
                   if j >= 0 and sal]
-        allow.append([fid[i], -1, fid[i]] + (rivals + [-1, -1])[:2])
+        allow.append([fid[i], -1, fid[i]] + (rivals + [-1, -1])[:2] + [0])
+        if solids is not None and wet_box is not None and faces["thin"][i] and len(ds):
+            stand_in.append((len(rows) - 1, i,
+                             reachable(pos[:, 0], pos[:, 1], solids, wet_box)))
     group = m
     rmax = depth + 0.5 * dx
     for i in range(m):
@@ -850,8 +866,16 @@ def face_ghosts(faces, dx, depth, window=None, face_ids=None, solids=None):
         bis /= max(np.linalg.norm(bis), 1e-300)
         rows.append(_ghost_rows(pos, 2.0 * v[None] - pos, rel / r[:, None], r, vol,
                                 np.repeat((v + eps * bis)[None], len(r), axis=0), group, kk, ll))
-        allow.append([fid[i], fid[j], -1, -1, -1])
+        allow.append([fid[i], fid[j], -1, -1, -1, 0])
         group += 1
+    for i in range(m):
+        allow.append(allow[i][:STAND_IN] + [1])
+    for r_, i, mask in stand_in:
+        twin = np.int64(group + i)
+        rows[r_]["group"] = np.where(mask, twin, rows[r_]["group"])
+        # the id keeps the face's k and layer; only the group bits change
+        rows[r_]["id"] = np.where(mask, rows[r_]["id"] + ((twin - i) << np.int64(24)),
+                                  rows[r_]["id"])
     if not rows:
         empty = {k: np.zeros(0) for k in _GHOST_KEYS}
         empty["group"] = np.zeros(0, dtype=np.int64)

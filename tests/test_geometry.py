@@ -31,7 +31,7 @@ def _ghosts(solids, box=None, dx=DX, depth=DEPTH):
         allp = np.concatenate(solids)
         box = (allp[:, 0].min(), allp[:, 0].max(), allp[:, 1].min())
     faces = geometry.wall_faces(solids, box, dx, depth)
-    gh, allow = geometry.face_ghosts(faces, dx, depth, solids=solids)
+    gh, allow = geometry.face_ghosts(faces, dx, depth, solids=solids, wet_box=box)
     return faces, gh, allow
 
 
@@ -92,7 +92,7 @@ def test_corner_ghosts_are_point_reflections_and_fill_the_corner_square():
     assert np.allclose((gh["x"][corner] / DX) % 1.0, 0.5) and np.allclose((gh["z"][corner] / DX) % 1.0, 0.5)
     # its group may cross both faces of the corner
     g = gh["group"][corner][0]
-    assert (allow[g] >= 0).sum() == 2
+    assert (allow[g, :geometry.STAND_IN] >= 0).sum() == 2 and allow[g, geometry.STAND_IN] == 0
 
 
 def test_salient_corner_faces_keep_whole_layers_and_name_each_other_rivals():
@@ -107,7 +107,7 @@ def test_salient_corner_faces_keep_whole_layers_and_name_each_other_rivals():
         mine = gh["group"] == f
         assert mine.sum() == round(faces["length"][f] / DX) * 4
         assert np.allclose(gh["ds"][mine], gh["dn"][mine])  # open water in front: plain mirror
-    assert side in allow[top, 3:] and top in allow[side, 3:]
+    assert side in allow[top, 3:5] and top in allow[side, 3:5]
     assert allow[top, 2] == top and list(allow[top, :2]) == [top, -1]
 
 
@@ -138,10 +138,15 @@ def test_thin_plate_has_a_full_set_of_layers_on_each_side():
     assert faces["thin"][left] and faces["thin"][right]
     mid = (gh["z"] > 0.2) & (gh["z"] < 0.4)
     for f, sign in ((left, 1.0), (right, -1.0)):
-        mine = mid & (gh["group"] == f)
-        depths = np.unique(np.round(sign * (gh["x"][mine] - faces["a"][f, 0]) / DX, 9))
-        assert np.allclose(depths, [0.5, 1.5, 2.5, 3.5])
-        assert not np.isin(right if f == left else left, allow[f])
+        stand_in = np.flatnonzero((allow[:, 2] == f) & (allow[:, geometry.STAND_IN] == 1))
+        assert len(stand_in) == 1
+        mine = mid & np.isin(gh["group"], [f, stand_in[0]])
+        depth = sign * (gh["x"] - faces["a"][f, 0]) / DX
+        assert np.allclose(np.unique(np.round(depth[mine], 9)), [0.5, 1.5, 2.5, 3.5])
+        # the layers past the far face (2 dx in) stand where the other side's water is:
+        # exactly those form the face's stand-in group
+        assert np.array_equal(gh["group"][mine] == stand_in[0], depth[mine] > 2.0)
+        assert not np.isin(right if f == left else left, allow[f, :geometry.STAND_IN])
     assert not faces["thin"][np.flatnonzero(np.isclose(faces["a"][:, 1], 0.0) & ~vertical)].any()
 
 

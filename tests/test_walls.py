@@ -47,7 +47,9 @@ def test_no_pair_sees_across_a_thin_plate(plates_dx):
     f_left = np.flatnonzero(vertical & np.isclose(faces["a"][:, 0], xa))[0]
     f_right = np.flatnonzero(vertical & np.isclose(faces["a"][:, 0], xb))[0]
     wall_start, cell_faces, face_arr, allow = sim.walls
-    side_of_group = {f_left: -1, f_right: 1}
+    # a face's group and its stand-in group (its layers past the far face) share column 2
+    side_of_group = {int(g): {f_left: -1, f_right: 1}[allow[g, 2]]
+                     for g in range(len(allow)) if allow[g, 2] in (f_left, f_right)}
     r2max = (SUPPORT * sim.h) ** 2
     checked = crossing = 0
     for i in np.flatnonzero(np.abs(sim.x - 0.5 * (xa + xb)) < 4 * SUPPORT * sim.h):
@@ -56,8 +58,8 @@ def test_no_pair_sees_across_a_thin_plate(plates_dx):
         side_i = -1 if sim.x[i] < xa else 1
         near = (s["x"] - sim.x[i]) ** 2 + (s["z"] - sim.z[i]) ** 2 < r2max
         for j in np.flatnonzero(near):
-            hid = hidden(sim.x[i], sim.z[i], -1, s["vx"][j], s["vz"][j], s["group"][j], lo, hi,
-                         cell_faces, face_arr, allow)
+            hid = hidden(sim.x[i], sim.z[i], -1, s["vx"][j], s["vz"][j], s["group"][j],
+                         s["x"][j], s["z"][j], lo, hi, cell_faces, face_arr, allow)
             g = s["group"][j]
             if g < 0:
                 side_j = -1 if s["x"][j] < xa else 1
@@ -85,7 +87,7 @@ def _visible_kernel_sums(sim, idx):
         total = 0.0
         for j in np.flatnonzero(r2 < r2max):
             if hi > lo and hidden(sim.x[i], sim.z[i], -1, s["vx"][j], s["vz"][j], s["group"][j],
-                                  lo, hi, cell_faces, face_arr, allow):
+                                  s["x"][j], s["z"][j], lo, hi, cell_faces, face_arr, allow):
                 continue
             total += C * np.exp(-r2[j] / sim.h ** 2) * s["V"][j]
         out.append(total)

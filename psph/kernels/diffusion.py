@@ -94,8 +94,8 @@ def renormalised_gradient(qk, nbr_start, nbr, sx, sz, srho, sV, svx, svz, sgrp, 
                 bdr[m] = srho[j] - rk
                 bV[m] = sV[j]
             if whi > wlo:
-                hide_sources(svx[k], svz[k], sgrp[k], nbr, k0, n, brx, brz, bV, r2max, far, svx,
-                             svz, sgrp, wlo, whi, cell_faces, faces, allow)
+                hide_sources(svx[k], svz[k], sgrp[k], xk, zk, -1.0, nbr, k0, n, brx, brz, bV,
+                             r2max, far, svx, svz, sgrp, wlo, whi, cell_faces, faces, allow)
             b11 = 0.0
             b12 = 0.0
             b22 = 0.0
@@ -204,8 +204,8 @@ def diffusion_rate(x, z, rho, p, beta, cell_of, nbr_start, nbr, src, gxi, gzi, s
                 bgz[k] = bgzi + bj * src[j, 4]
                 bV[k] = src[j, 5]
             if whi > wlo:
-                hide_sources(xi, zi, -1, nbr, k0, n, brx, brz, bV, r2max, far, svx, svz, sgrp,
-                             wlo, whi, cell_faces, faces, allow)
+                hide_sources(xi, zi, -1, xi, zi, -1.0, nbr, k0, n, brx, brz, bV, r2max, far,
+                             svx, svz, sgrp, wlo, whi, cell_faces, faces, allow)
             s = 0.0
             for k in range(n):
                 rx = brx[k]

@@ -110,8 +110,8 @@ def mls_moments(qx, qz, qvx, qvz, qcell, nbr_start, nbr, sx, sz, sV, skind, svx,
                 for f in range(nfield):
                     b[3 + f, k] = fields[f, j]
             if whi > wlo:
-                hide_sources(qvx[q], qvz[q], -1, nbr, k0, n, brx, brz, bV, r2max, far, svx, svz,
-                             sgrp, wlo, whi, cell_faces, faces, allow)
+                hide_sources(qvx[q], qvz[q], -1, x0, z0, 1.0, nbr, k0, n, brx, brz, bV, r2max,
+                             far, svx, svz, sgrp, wlo, whi, cell_faces, faces, allow)
             m0 = 0.0
             m1 = 0.0
             m2 = 0.0

@@ -98,8 +98,8 @@ def fluid_rates(x, z, u, w, rho, p, cell_of, nbr_start, nbr, src, svx, svz,
                 bps[k] = pi_ + src[j, 4]
                 bV[k] = src[j, 5]
             if whi > wlo:
-                hide_sources(xi, zi, -1, nbr, k0, n, brx, brz, bV, r2max, far, svx, svz, sgrp,
-                             wlo, whi, cell_faces, faces, allow)
+                hide_sources(xi, zi, -1, xi, zi, -1.0, nbr, k0, n, brx, brz, bV, r2max, far,
+                             svx, svz, sgrp, wlo, whi, cell_faces, faces, allow)
             s_cont = 0.0
             s_ax = 0.0
             s_az = 0.0

@@ -110,25 +110,39 @@ def _shared_vertex(o1, o2, faces):
 
 
 @njit(cache=True)
-def hidden(xi, zi, gi, xj, zj, gj, lo, hi, cell_faces, faces, allow):
-    """True when the pair (i, j), seen from (xi, zi) and (xj, zj) with groups gi, gj, is
-    hidden (see the module docstring); ``cell_faces[lo:hi]`` are the tested faces near i."""
-    if gi < 0 and gj >= 0 and _outranked(xi, zi, gj, faces, allow):
-        return True
+def blocked(xi, zi, xj, zj, lo, hi, cell_faces, faces):
+    """True when two fluid points (xi, zi), (xj, zj) do not see each other: the segment
+    crosses a tested face of ``cell_faces[lo:hi]``, other than once through a corner (two
+    faces meeting at a vertex: the water on both sides of a corner sees round it)."""
     first = -1
     count = 0
     for k in range(lo, hi):
         o = cell_faces[k]
         if segments_cross(xi, zi, xj, zj, faces[o, 0], faces[o, 1], faces[o, 2], faces[o, 3]):
-            if gi < 0 and gj < 0:
-                # two fluid points: a segment through one corner of a solid (two faces
-                # meeting at a vertex) is a view round that corner; anything more is a wall
-                count += 1
-                if count == 1:
-                    first = o
-                elif count > 2 or not _shared_vertex(first, o, faces):
-                    return True
-                continue
+            count += 1
+            if count == 1:
+                first = o
+            elif count > 2 or not _shared_vertex(first, o, faces):
+                return True
+    return False
+
+
+@njit(cache=True)
+def hidden(xi, zi, gi, xj, zj, gj, px, pz, lo, hi, cell_faces, faces, allow):
+    """True when the pair (i, j), seen from (xi, zi) and (xj, zj) with groups gi, gj, is
+    hidden (see the module docstring); ``cell_faces[lo:hi]`` are the tested faces near i.
+    ``(px, pz)`` is where source j stands (for a stand-in ghost, the spot whose direct view
+    hides it)."""
+    if gi < 0 and gj < 0:
+        return blocked(xi, zi, xj, zj, lo, hi, cell_faces, faces)
+    if gi < 0:
+        if _outranked(xi, zi, gj, faces, allow):
+            return True
+        if allow[gj, 5] != 0 and not blocked(xi, zi, px, pz, lo, hi, cell_faces, faces):
+            return True
+    for k in range(lo, hi):
+        o = cell_faces[k]
+        if segments_cross(xi, zi, xj, zj, faces[o, 0], faces[o, 1], faces[o, 2], faces[o, 3]):
             ok_i = gi < 0 or _may_cross(o, gi, allow)
             ok_j = gj < 0 or _may_cross(o, gj, allow)
             if not (ok_i and ok_j):
@@ -137,16 +151,18 @@ def hidden(xi, zi, gi, xj, zj, gj, lo, hi, cell_faces, faces, allow):
 
 
 @njit(cache=True, inline="always")
-def hide_sources(vx, vz, g, nbr, k0, n, brx, brz, bV, r2max, far, svx, svz, sgrp, lo, hi,
-                 cell_faces, faces, allow):
+def hide_sources(vx, vz, g, ox, oz, sign, nbr, k0, n, brx, brz, bV, r2max, far, svx, svz, sgrp,
+                 lo, hi, cell_faces, faces, allow):
     """Move the gathered sources that a viewer at (vx, vz) of group g cannot see beyond the
     support: ``brx[k] = far`` for every candidate k < n within r2max, with ``bV[k] != 0``,
     that :func:`hidden` hides (source j = ``nbr[k0 + k]``, seen from ``svx, svz`` with group
-    ``sgrp``).  The one visibility step of the four gathered loops (rates, diffusion, the
-    renormalised gradient, MLS moments); the caller calls it only when ``lo < hi``, i.e.
-    near a tested face, so the interior of the flow never enters it."""
+    ``sgrp``, standing at ``(ox, oz) + sign (brx[k], brz[k])``: the gathers store r_i - r_j,
+    sign -1, or r_j - r_q, sign +1).  The one visibility step of the four gathered loops
+    (rates, diffusion, the renormalised gradient, MLS moments); the caller calls it only
+    when ``lo < hi``, i.e. near a tested face, so the interior of the flow never enters it."""
     for k in range(n):
         if bV[k] != 0.0 and brx[k] * brx[k] + brz[k] * brz[k] < r2max:
             j = nbr[k0 + k]
-            if hidden(vx, vz, g, svx[j], svz[j], sgrp[j], lo, hi, cell_faces, faces, allow):
+            if hidden(vx, vz, g, svx[j], svz[j], sgrp[j], ox + sign * brx[k],
+                      oz + sign * brz[k], lo, hi, cell_faces, faces, allow):
                 brx[k] = far
