@@ -733,6 +733,28 @@ def free_distance(origin, direction, faces, skip=-1):
     return best
 
 
+def layer_depths(width, dx, depth):
+    """Depths behind a face of one foot's ghost layers, and each layer's thickness.
+
+    Behind a solid at least ``depth`` thick (or of unknown ``width``): layers every dx at
+    (l + 1/2) dx, down to ``depth``.  Behind a solid thinner than ``depth`` (``width``, the
+    distance from the foot along the normal to the far face), the layers tile the solid
+    evenly, round(width/dx) of them at the spacing width/round(width/dx), and continue past
+    the far face every dx from it: there they stand on the rows of the far side's water
+    (whose first row is dx/2 from that face, docs/model.md, Solid walls), which a viewer
+    that sees those spots takes instead (the stand-ins).  A width within 1e-6 dx of a
+    multiple of dx gives the plain layers to the bit."""
+    nl = max(int(math.ceil(depth / dx - 1e-9)), 1)
+    cells = width / dx
+    if not (cells < depth / dx - 1e-9) or abs(cells - round(cells)) < 1e-6:
+        return (np.arange(nl) + 0.5) * dx, np.full(nl, dx)
+    n_in = max(int(round(cells)), 1)
+    w_in = width / n_in
+    n_out = max(int(math.ceil((depth - width) / dx - 1e-9)), 0)
+    d = np.concatenate([(np.arange(n_in) + 0.5) * w_in, width + (np.arange(n_out) + 0.5) * dx])
+    return d, np.concatenate([np.full(n_in, w_in), np.full(n_out, dx)])
+
+
 def _ghost_rows(pos, node, nrm, ds, vol, anchor, group, k, layer, dn=None):
     return {"x": pos[:, 0], "z": pos[:, 1], "node_x": node[:, 0], "node_z": node[:, 1],
             "nx": nrm[:, 0], "nz": nrm[:, 1], "ds": ds, "dn": ds if dn is None else dn,
@@ -746,8 +768,10 @@ def _ghost_rows(pos, node, nrm, ds, vol, anchor, group, k, layer, dn=None):
 def face_ghosts(faces, dx, depth, window=None, face_ids=None, solids=None, wet_box=None):
     """Ghost particles for every face and every re-entrant vertex of a face table.
 
-    Face ghosts: at feet ``a + (k + 1/2) s t`` (s = L/round(L/dx)) and depths ``(l + 1/2) dx``
-    for l below ceil(depth/dx); node = foot - depth n (the mirror image), volume s dx.  Where
+    Face ghosts: at feet ``a + (k + 1/2) s t`` (s = L/round(L/dx)) and the depths of
+    :func:`layer_depths`, ``(l + 1/2) dx`` for l below ceil(depth/dx) behind a thick solid,
+    fitted to the thickness of a thin one; node = foot - depth n (the mirror image), volume
+    s times the layer's thickness.  Where
     the fluid in front of the face is narrower than twice the ghost's depth (a slot between
     two faces, gap g), the node stops at g/2, on the slot's centre line, instead of falling
     into the opposite solid (``dn``: the node's distance from the face).
@@ -799,24 +823,38 @@ def face_ghosts(faces, dx, depth, window=None, face_ids=None, solids=None, wet_b
     rows = []
     allow = []
     stand_in = []
+    end_layers = []  # per face: the layer depths and thicknesses at its first and last foot
     a, b, t, n = faces["a"], faces["b"], faces["t"], faces["n"]
     for i in range(m):
         ns = max(int(round(faces["length"][i] / dx)), 1)
         sp = faces["length"][i] / ns
-        kk, ll = np.meshgrid(np.arange(ns), np.arange(nl))
-        kk = kk.ravel()
-        ll = ll.ravel()
-        foot = a[i][None] + ((kk + 0.5) * sp)[:, None] * t[i][None]
-        ds = (ll + 0.5) * dx
+        feet = a[i][None] + ((np.arange(ns) + 0.5) * sp)[:, None] * t[i][None]
+        width = np.full(ns, np.inf)
+        if faces["thin"][i]:
+            width = free_distance(feet, n[i], faces, skip=i)
+        kk, ds, dd = [], [], []
+        for k in range(ns):
+            d_k, w_k = layer_depths(width[k], dx, depth)
+            kk.append(np.full(len(d_k), k))
+            ds.append(d_k)
+            dd.append(w_k)
+        end_layers.append((ds[0], dd[0], ds[-1], dd[-1]))
+        kk = np.concatenate(kk)
+        ll = np.concatenate([np.arange(len(d_k)) for d_k in ds])
+        ds = np.concatenate(ds)
+        dd = np.concatenate(dd)
+        order = np.lexsort((kk, ll))  # layer by layer, as the sources were always ordered
+        kk, ll, ds, dd = kk[order], ll[order], ds[order], dd[order]
+        foot = feet[kk]
         pos = foot + ds[:, None] * n[i][None]
         keep = _in_window(pos[:, 0], window)
-        foot, pos, kk, ll, ds = foot[keep], pos[keep], kk[keep], ll[keep], ds[keep]
+        foot, pos, kk, ll, ds, dd = foot[keep], pos[keep], kk[keep], ll[keep], ds[keep], dd[keep]
         # a mirror that would cross the fluid in front into another solid stops half-way
         dn = np.minimum(ds, 0.5 * free_distance(foot, -n[i], faces, skip=i)) if len(ds) else ds
         node = foot - dn[:, None] * n[i][None]
         nrm = np.repeat(n[i][None], len(ds), axis=0)
-        rows.append(_ghost_rows(pos, node, nrm, ds, np.full(len(ds), sp * dx),
-                                foot - eps * n[i][None], i, kk, ll, dn))
+        rows.append(_ghost_rows(pos, node, nrm, ds, sp * dd, foot - eps * n[i][None], i, kk, ll,
+                                dn))
         rivals = [fid[j] for j, sal in ((faces["prev"][i], faces["salient_prev"][i]),
                                         (faces["next"][i], faces["salient_next"][i]))
                   if j >= 0 and sal]
@@ -833,12 +871,28 @@ def face_ghosts(faces, dx, depth, window=None, face_ids=None, solids=None, wet_b
         v = b[i]
         n1, n2 = n[i], n[j]
         theta = math.acos(float(np.clip(n1 @ n2, -1.0, 1.0)))
-        if abs(theta - 0.5 * math.pi) < 1e-6:
+        d1, w1 = end_layers[i][2:]
+        d2, w2 = end_layers[j][:2]
+        plain = np.all(w1 == dx) and np.all(w2 == dx)
+        if abs(theta - 0.5 * math.pi) < 1e-6 and plain:
             pp, qq = np.meshgrid(np.arange(nl + 1), np.arange(nl + 1))
             pp = pp.ravel()
             qq = qq.ravel()
             pos = v[None] + ((pp + 0.5) * dx)[:, None] * n1[None] + ((qq + 0.5) * dx)[:, None] * n2[None]
             vol = np.full(len(pp), dx * dx)
+            kk, ll = pp, qq
+        elif abs(theta - 0.5 * math.pi) < 1e-6:
+            # continue both faces' layers, fitted to a thin solid's width (layer_depths),
+            # one more dx layer each way so that the square covers the disc of radius rmax
+            d1 = np.append(d1, d1[-1] + 0.5 * w1[-1] + 0.5 * dx)
+            w1 = np.append(w1, dx)
+            d2 = np.append(d2, d2[-1] + 0.5 * w2[-1] + 0.5 * dx)
+            w2 = np.append(w2, dx)
+            pp, qq = np.meshgrid(np.arange(len(d1)), np.arange(len(d2)))
+            pp = pp.ravel()
+            qq = qq.ravel()
+            pos = v[None] + d1[pp][:, None] * n1[None] + d2[qq][:, None] * n2[None]
+            vol = w1[pp] * w2[qq]
             kk, ll = pp, qq
         else:
             turn = 1.0 if _cross(n1, n2) > 0 else -1.0

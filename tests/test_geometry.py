@@ -111,6 +111,30 @@ def test_salient_corner_faces_keep_whole_layers_and_name_each_other_rivals():
     assert allow[top, 2] == top and list(allow[top, :2]) == [top, -1]
 
 
+def test_layers_behind_a_plate_off_the_lattice_tile_it_and_stand_on_the_far_rows():
+    """A plate 2.25 dx thick: behind each face two layers 1.125 dx apart fill the plate
+    exactly, then layers every dx from the far face, on the far side's water rows (dx/2,
+    3dx/2 from it), which are its stand-ins; the volumes behind a foot sum to the depth
+    covered."""
+    plate = geometry.rectangle(0.5, 0.5 + 2.25 * DX, 0.0, 0.6)
+    floor = geometry.rectangle(-0.2, 1.2, -0.15, 0.0)
+    faces, gh, allow = _ghosts([floor, plate], box=(-0.2, 1.2, -0.15))
+    vertical = np.abs(faces["t"][:, 0]) < 1e-12
+    for x_face, x_far, sign in ((0.5, 0.5 + 2.25 * DX, 1.0), (0.5 + 2.25 * DX, 0.5, -1.0)):
+        f = np.flatnonzero(vertical & np.isclose(faces["a"][:, 0], x_face))[0]
+        stand_in = np.flatnonzero((allow[:, 2] == f) & (allow[:, geometry.STAND_IN] == 1))[0]
+        mine = (gh["z"] > 0.2) & (gh["z"] < 0.4) & np.isin(gh["group"], [f, stand_in])
+        depth = np.unique(np.round(sign * (gh["x"][mine] - x_face) / DX, 9))
+        assert np.allclose(depth, [0.5625, 1.6875, 2.75, 3.75])
+        past = sign * (gh["x"] - x_far) / DX
+        assert np.allclose(np.unique(np.round(past[mine & (gh["group"] == stand_in)], 9)),
+                           [0.5, 1.5])
+        assert not (mine & (gh["group"] == f) & (past > 0)).any()
+        k = mine & np.isclose(gh["z"], gh["z"][mine][0])
+        sp = faces["length"][f] / round(faces["length"][f] / DX)
+        assert np.isclose(gh["vol"][k].sum(), sp * 4.25 * DX)
+
+
 def test_slot_mirrors_stop_on_the_centre_line():
     """Ghosts behind the floor of a slot 2.2 dx high: a mirror deeper than half the slot
     stops on its centre line (dn = gap/2), so no node falls into the solid above."""

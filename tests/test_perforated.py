@@ -127,15 +127,22 @@ def test_goda_pressures_are_ordered_and_scale_with_height():
 
 
 @pytest.mark.slow
-def test_caisson_at_rest_stays_at_rest():
-    """Still water against perforated caisson 1 (slots 2.1 dx, front wall 2.25 dx), 2 s: no
-    particle is put back out of a solid (with the sea, the slots and the chamber on
-    lattices of their own: 45-134), each face's median within 1 % of rho g d and every
-    gauge within 5 %, below 0.1 sqrt(g d).  Two realisations of the same code (numba
-    compiled afresh between them) gave 0.016 and 0.075 sqrt(g d), the front wall within
-    1.0 and 3.6 %: the thin lips' drift (docs/validation/walls.md, "Thin solids' corners")
-    sets these bounds."""
-    r = cases.run_at_rest(cases.caisson_tank(t_end=2.0), window=0.3)
+@pytest.mark.parametrize("front_thickness, returns", [(0.03, 0), (0.033, 10)])
+def test_caisson_at_rest_stays_at_rest(front_thickness, returns):
+    """Still water against perforated caisson 1 (slots 2.1 dx, front wall 2.25 dx, and
+    2.475 dx for the sensitivity to the wall's thickness), 2 s: each face's median within
+    1 % of rho g d and every gauge within 5 %, below 0.1 sqrt(g d).
+
+    Measured (docs/validation/perforated.md, "At rest"): with the sea, the slots and the
+    chamber on lattices of their own, 45-134 wall returns; with one region and plain dx
+    ghost layers behind the front wall, at 2.475 dx 0.079 sqrt(g d), 77 returns and a
+    gauge 12.5 % off; with the layers fitted to the wall's thickness 0.030 sqrt(g d), no
+    return, within 3.1 % (2.25 dx) and 0.043, 2 returns, within 2.0 % (2.475 dx).  Those 2
+    returns, at the chamber side of a slot's upper lip, are the open item of
+    docs/validation/walls.md ("Thin solids' corners"); the bound on them (10) is below the
+    77 of the unfitted layers."""
+    r = cases.run_at_rest(cases.caisson_tank(t_end=2.0, front_thickness=front_thickness),
+                          window=0.3)
     wet = r["exact"] > 0
     names = np.array(r["names"])
     faces = np.array([n.split(":")[1] for n in names])
@@ -144,7 +151,7 @@ def test_caisson_at_rest_stays_at_rest():
         if face != "front":  # (the front wall's chamber face is all lips: median 1.25 %)
             assert np.median(np.abs(r["err"][m])) < 0.01, face
         assert np.abs(r["err"][m]).max() < 0.05, (face, np.abs(r["err"][m]).max())
-    assert r["inside"] == 0 and r["mass_drift"] < 1e-12 and r["wall_returns"] == 0
+    assert r["inside"] == 0 and r["mass_drift"] < 1e-12 and r["wall_returns"] <= returns
     assert r["umax"] < 0.1, r["umax"]
 
 

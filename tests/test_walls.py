@@ -454,20 +454,22 @@ def test_gauges_on_a_thin_plate_read_their_own_side_and_zero_where_it_is_dry(sou
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("width_dx, slot, bound", [(8.5, None, 0.012), (2.25, None, 0.012),
-                                                   (2.25, (0.26, 0.288), 0.025)])
-def test_still_water_round_a_solid_drawn_inside_one_region_stays_at_rest(width_dx, slot, bound):
-    """A block on the floor, or a 2.25 dx plate with a 2.1 dx slot, inside one fluid region
-    whose lattice its faces miss (x = 0.5 m = 37.5 dx).  On the uniform lattice the water
-    beside the left face started a spacing away and, over 1 s, reached 0.21-0.39 sqrt(g d)
-    with 93-148 wall returns and gauges 17-41 % off (docs/validation/walls.md).  With the
-    node lines cut at the faces: no wall return, below 0.03 sqrt(g d) (measured 0.010-0.019),
-    every face gauge within 1.2 % of rho g (d - z) (0.66-0.79 %) and the slotted plate's,
-    lips included, within 2.5 % (1.77 %).  The 1 s is the test's: by 2 s the two 2.25 dx
-    solids move at 0.07-0.08 sqrt(g d) and the slotted plate loses particles into its lips
-    (33 wall returns), the open item of docs/validation/walls.md ("Thin solids' corners")."""
+@pytest.mark.parametrize("width_dx, slot", [(8.5, None), (2.25, None), (2.25, (0.26, 0.288)),
+                                            (2.475, (0.26, 0.288))])
+def test_still_water_round_a_solid_drawn_inside_one_region_stays_at_rest(width_dx, slot):
+    """A block on the floor, or a thin plate with a 2.1 dx slot, inside one fluid region
+    whose lattice its faces miss (x = 0.5 m = 37.5 dx), 2 s at rest.
+
+    Measured (docs/validation/walls.md): on the uniform lattice the water beside the left
+    face started a spacing away and, over 1 s, reached 0.21-0.39 sqrt(g d) with 93-148 wall
+    returns.  With the node lines cut at the faces but plain dx ghost layers behind the
+    thin solids, by 2 s the 2.25 dx slotted plate moved at 0.077 sqrt(g d) with 33 wall
+    returns, and with the stand-in rule alone the 2.475 dx one at 0.099 with 15 (the layer
+    that straddles the far face).  With the layers fitted to the thickness: no return,
+    0.009-0.026 sqrt(g d), every gauge within 1.4 % of rho g (d - z).  Bounds: no return,
+    0.05 sqrt(g d) and 2.5 %, about twice the measured worst, below every failing figure."""
     dx = 0.4 / 30
-    r = cases.run_at_rest(cases.block_tank(width_dx * dx, slot=slot, t_end=1.0))
+    r = cases.run_at_rest(cases.block_tank(width_dx * dx, slot=slot, t_end=2.0))
     assert r["wall_returns"] == 0 and r["inside"] == 0 and r["mass_drift"] < 1e-12
-    assert r["umax"] < 0.03, r["umax"]
-    assert np.abs(r["err"]).max() < bound, np.abs(r["err"]).max()
+    assert r["umax"] < 0.05, r["umax"]
+    assert np.abs(r["err"]).max() < 0.025, np.abs(r["err"]).max()
