@@ -74,8 +74,9 @@ runs += [("plate 2 dx, 0.4 / 0.25 m", cases.plate_tank(t_end=1.0), low),
 DX_BLOCK = 0.4 / 30
 runs += [(f"block {w:g} dx in one region", cases.block_tank(w * DX_BLOCK, t_end=1.0 if quick else 2.0),
           None) for w in (8.5, 2.25)]
-runs += [("plate 2.25 dx with a 2.1 dx slot, one region",
-          cases.block_tank(2.25 * DX_BLOCK, slot=(0.26, 0.288), t_end=1.0 if quick else 2.0), None)]
+runs += [(f"plate {w:g} dx with a 2.1 dx slot, one region",
+          cases.block_tank(w * DX_BLOCK, slot=(0.26, 0.288), t_end=1.0 if quick else 2.0), None)
+         for w in (2.25, 2.475)]
 
 
 def run_cases(ghost_volume):

@@ -15,7 +15,10 @@ support of the far side.  Such pairs must not interact: the rule, applied in eve
   thin plate, each viewer sees one face's copy (ties: the lower face index).  The switch
   is a step at the bisector: blending the two copies smoothly instead leaves the region
   behind a thin plate's end, which only one face's layers cover, part-empty (measured: the
-  kernel sum 7.7 % short beside a slot's lip);
+  kernel sum 7.7 % short beside a slot's lip); and when the ghost is a *stand-in*
+  (``allow[g, 5]``: a thin face's layer past the solid's far face, where the far side's
+  water is) and the fluid particle sees the ghost's own position as it would see a fluid
+  particle there (:func:`blocked` is false): it takes the water on that spot instead;
 * a pair of two ghosts is hidden when the segment crosses a face not both may cross;
 * a pair of two fluid points is hidden when the segment crosses a tested face, except
   once through a corner (two faces sharing a vertex): the water on both sides of a corner
