@@ -3,6 +3,8 @@
     python launch/validate_sweeps.py --run fig8      # 15 cells, about 30 min on 2 cores
     python launch/validate_sweeps.py --run pareto    # 48 cells, about 20 min on 2 cores
     python launch/validate_sweeps.py --run pareto_wendland  # 24 cells, about 10 min
+    python launch/validate_sweeps.py --run pareto_breakwater  # 16 cells, about 30 min
+    python launch/validate_sweeps.py --run pareto_breakwater_wendland  # 12 cells, about 12 min
     python launch/validate_sweeps.py --run stability # 27 cells, about 8 min on 2 cores
     python launch/validate_sweeps.py --run stability_xsph  # 8 cells, about 3 min
     python launch/validate_sweeps.py                 # writes docs/validation/sweeps.md
@@ -31,6 +33,12 @@ DOCS = ROOT / "docs" / "validation"
 DAM_BREAK_SETS = ["numerics.dx=0.015", "output.particles=false", "output.checkpoint_wall_s=120",
                   "output.progress_s=600"]
 
+#: the small breakwater's Pareto sweeps: dx = 2 m / n for n = 74, 111, 148, 185 (d/20-d/50)
+BREAKWATER_DX = "numerics.dx=" + ",".join(f"{2.0 / n:.15g}" for n in (74, 111, 148, 185))
+BREAKWATER_SETS = ["output.particles=false", "output.checkpoint_wall_s=120",
+                   "output.progress_s=600"]
+BREAKWATER_GAUGES = ["wall:front:z0.79", "wall:front:z0.93"]
+
 SWEEPS = {
     # the paper's Fig. 8: e_RMS of dp against delta for MO, AN and HY, against second-order
     # theory on the small-amplitude breakwater (the experiments are not public)
@@ -57,6 +65,21 @@ SWEEPS = {
                                   "output.particles=false", "output.checkpoint_wall_s=120",
                                   "output.progress_s=600"],
                             metrics=["standing", "m0hf"]),
+    # error against wall time on the small breakwater: the first harmonic of dp at the two
+    # submerged wall gauges against second-order theory, over dx (d/20 to d/50, the face on
+    # a lattice line at every one), CFL and AN/HY (MO's decay at delta 0.1: the Fig. 8 table)
+    "pareto_breakwater": dict(scene="vertical_breakwater_small",
+                              vary=[BREAKWATER_DX, "numerics.cfl=1.0,1.5",
+                                    "numerics.diffusion=AN,HY"],
+                              sets=BREAKWATER_SETS, metrics=["harmonic", "erms", "m0hf"],
+                              gauges=BREAKWATER_GAUGES),
+    # its h/dx = 2 axis with the kernel meant for it, d/20 to d/40
+    "pareto_breakwater_wendland": dict(scene="vertical_breakwater_small",
+                                       vary=[BREAKWATER_DX.rsplit(",", 1)[0],
+                                             "numerics.cfl=1.0,1.5", "numerics.diffusion=AN,HY"],
+                                       sets=["numerics.kernel=wendland", "numerics.h_over_dx=2"]
+                                       + BREAKWATER_SETS, metrics=["harmonic", "erms", "m0hf"],
+                                       gauges=BREAKWATER_GAUGES),
     # stability map of the violent case: the dam break at H/20, every cell stable or failed
     "stability": dict(scene="dam_break",
                       vary=["numerics.cfl=0.5,1.0,1.5", "numerics.delta=0.02,0.1,0.2",

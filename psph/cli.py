@@ -133,8 +133,8 @@ def build_parser():
     w.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE",
                    help="an override of every cell (repeatable)")
     w.add_argument("--metric", action="append", metavar="NAME",
-                   help="erms, m0hf, standing (comma-separated or repeated; default: what "
-                        "applies to the scene)")
+                   help="erms, harmonic, m0hf, standing, band (comma-separated or repeated; "
+                        "default: what applies to the scene)")
     w.add_argument("--reference", metavar="DIR", help="run directory erms compares with "
                    "(default: second-order theory for a wave scene)")
     w.add_argument("--gauges", metavar="NAMES", help="comma-separated gauge names of the metrics "

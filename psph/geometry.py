@@ -28,6 +28,7 @@ import math
 
 import numpy as np
 
+from .kernels.visibility import ALLOW_COLUMNS, STAND_IN
 from .kernels.walls import segment_distance
 
 
@@ -700,10 +701,6 @@ def concat_faces(*face_sets):
 
 #: Ghost ids: GHOST_ID_BASE + group << 24 + k << 8 + l (k along the face, l the layer).
 GHOST_ID_BASE = np.int64(1) << np.int64(62)
-#: Columns of a group's row in the visibility table (see :func:`face_ghosts`).
-ALLOW_COLUMNS = 6
-#: Column of the visibility table that marks a *stand-in* group (see :func:`face_ghosts`).
-STAND_IN = 5
 #: Offset of a ghost's visibility anchor from its face, in units of dx, into the fluid.
 ANCHOR_EPS = 1e-3
 _GHOST_KEYS = ("x", "z", "node_x", "node_z", "nx", "nz", "ds", "dn", "vol", "anchor_x",

@@ -341,7 +341,7 @@ def _metric_columns(rows, metrics):
     keys = []
     for m in metrics:
         keys += ({"standing": ["period_error", "amplitude_error", "decay_ratio"],
-                  "band": ["band", "band_rms"]}.get(m, [m]))
+                  "band": ["band", "band_rms"], "harmonic": ["p1_error"]}.get(m, [m]))
     return [k for k in keys if any(np.isfinite(float(r.get(k, np.nan))) for r in rows)]
 
 
@@ -351,7 +351,8 @@ def sweep_figure(rows, varied, metrics, path):
     metric, the error against wall time with the Pareto front."""
     from .sweep import pareto_front
     keys = _metric_columns(rows, metrics)
-    panels = len(keys) + (1 if "erms" in keys or "period_error" in keys else 0)
+    errors = [k for k in ("p1_error", "erms", "period_error") if k in keys]
+    panels = len(keys) + (1 if errors else 0)
     if not panels:
         return None
     fig, axes = plt.subplots(1, panels, figsize=(4.6 * panels, 3.8), squeeze=False)
@@ -378,9 +379,9 @@ def sweep_figure(rows, varied, metrics, path):
     if panels > len(keys):
         ax = axes[0][-1]
         cost = [float(r.get("wall_s", np.nan)) for r in rows]
-        if "erms" in keys:
-            err_key = "erms"
-            err = [abs(float(r.get("erms", np.nan))) for r in rows]
+        if errors[0] != "period_error":  # the first harmonic's error, else e_RMS
+            err_key = errors[0]
+            err = [abs(float(r.get(err_key, np.nan))) for r in rows]
         else:  # the standing wave: the worse of its period and amplitude errors
             err_key = "max(period, amplitude error)"
             err = [max(abs(float(r.get("period_error", np.nan))),

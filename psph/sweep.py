@@ -28,7 +28,7 @@ from .scene import SceneError
 BASE_COLUMNS = ("cell", "status", "wall_s", "steps", "particles", "particle_steps_per_s",
                 "t_end", "mass_drift", "wall_returns", "wall_contacts", "failure_cause", "failure_t",
                 "failure_x", "failure_z")
-METRICS = ("erms", "m0hf", "standing", "band")
+METRICS = ("erms", "harmonic", "m0hf", "standing", "band")
 
 
 def _split_values(text):
@@ -147,6 +147,36 @@ def erms_standing_theory(run_dir, gauges=(), window=None):
     return float(np.sqrt(np.mean(np.square(err))))
 
 
+def first_harmonic_error(run_dir, gauges=(), window=None):
+    """The first harmonic of dp at the submerged point gauges against second-order
+    standing-wave theory at a reflecting wall (waves.standing_wall_pressure, wall amplitude
+    a = H of the piston's target wave): p1 of a least-squares harmonic fit over the window
+    (analysis.harmonics) over the theory's p1 at the gauge's height, minus 1.  Returns the
+    worst gauge's relative error, signed (NaN when no point gauge at or below the SWL has a
+    dp column).  The gauges' heights come from the scene, not their names."""
+    from .waves import standing_wall_pressure
+    run_dir = Path(run_dir)
+    scene = json.loads((run_dir / "summary.json").read_text())["resolved_scene"]
+    wm = scene["wavemaker"]
+    T, H, d = wm["period"], wm["height"], scene["water"]["depth"]
+    bed = scene["water"]["bed"]
+    t, cols = analysis.read_gauges(run_dir / "gauges.csv")
+    sel = _window(t, window)
+    worst = float("nan")
+    for g in scene["gauge"]:
+        name = g["name"]
+        if (g["type"] != "point" or (gauges and name not in gauges)
+                or name + ":dp" not in cols or g["z"] - bed > d + 1e-9 or sel.sum() < 8):
+            continue
+        _, amp, _ = analysis.harmonics(t[sel], cols[name + ":dp"][sel], T, n=3)
+        _, parts = standing_wall_pressure(g["z"] - bed - d, 0.0, H, T, d,
+                                          rho=scene["physics"]["rho0"], g=scene["physics"]["g"])
+        err = float(amp[0] / parts["p1"] - 1.0)
+        if not abs(worst) >= abs(err):
+            worst = err
+    return worst
+
+
 def m0hf_ratio(run_dir, gauges=(), window=None):
     """Eq. 19's m0hf/m0 of dp, the largest over the gauges, with the wavemaker's period
     (or the standing wave's linear one) as the peak period."""
@@ -257,6 +287,9 @@ def cell_metrics(run_dir, metrics, reference=None, gauges=(), window=None):
                 out["erms"] = erms_reference(run_dir, reference, gauges, window)
             else:
                 out["erms"] = erms_standing_theory(run_dir, gauges, window)
+        elif m == "harmonic":
+            out["p1_error"] = (first_harmonic_error(run_dir, gauges, window) if ok
+                               else float("nan"))
         elif m == "m0hf":
             out["m0hf"] = m0hf_ratio(run_dir, gauges, window) if ok else float("nan")
         elif m == "band":

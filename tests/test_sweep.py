@@ -85,6 +85,37 @@ def test_erms_against_a_reference_and_against_theory(tmp_path):
     assert sweep.erms_standing_theory(tmp_path / "theory", window=(1.0, 4.0)) < 1e-3 * peak
 
 
+def test_first_harmonic_error_reads_the_gauges_heights_from_the_scene(tmp_path):
+    """A record of second-order theory at each point gauge's height gives p1 errors of zero;
+    scaled by 0.9 at one gauge and 1.04 at the other it gives the worse, -0.1, signed; a
+    gauge above the SWL and one left out by --gauges do not count."""
+    _, sc = S.load("vertical_breakwater_small")
+    wm, d = sc["wavemaker"], sc["water"]["depth"]
+    t = np.arange(0.0, 4.0, 0.01)
+    points = {g["name"]: g["z"] for g in sc["gauge"] if g["type"] == "point"}
+    assert len([z for z in points.values() if z <= d]) == 2
+
+    def record(scale):
+        cols = {}
+        for name, z in points.items():
+            th, _ = waves.standing_wall_pressure(z - d, t - 0.05, wm["height"], wm["period"], d)
+            cols[name + ":dp"] = scale.get(name, 1.0) * th
+        return cols
+
+    _write_run(tmp_path / "exact", sc, t, record({}))
+    assert abs(sweep.first_harmonic_error(tmp_path / "exact", window=(0.8, 4.0))) < 1e-9
+    # the gauge above the SWL is off by half: it must not count
+    _write_run(tmp_path / "scaled", sc, t, record({"wall:front:z0.79": 0.9,
+                                                   "wall:front:z0.93": 1.04,
+                                                   "wall:front:z1.07": 0.5}))
+    assert sweep.first_harmonic_error(tmp_path / "scaled", window=(0.8, 4.0)) == pytest.approx(
+        -0.1, abs=1e-9)
+    assert sweep.first_harmonic_error(tmp_path / "scaled", gauges=["wall:front:z0.93"],
+                                      window=(0.8, 4.0)) == pytest.approx(0.04, abs=1e-9)
+    row = sweep.cell_metrics(tmp_path / "scaled", ["harmonic"], window=(0.8, 4.0))
+    assert row["p1_error"] == pytest.approx(-0.1, abs=1e-9)
+
+
 def test_sweep_runs_cells_records_failures_and_resumes_after_kill_9(tmp_path):
     """Three cells of the small standing wave; the sweep is killed (-9) while the second
     runs, after its first checkpoint.  Run again, it keeps the first cell as it was,

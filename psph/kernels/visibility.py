@@ -33,6 +33,13 @@ particle.  ``faces`` is float64[m, 4] (x_a, z_a, x_b, z_b) of every face.
 import numpy as np
 from numba import njit
 
+#: Columns of a group's row in the visibility table ``allow`` (built by
+#: :func:`psph.geometry.face_ghosts`): 0-1 the faces it may cross, 2 its own face, 3-4 its
+#: rivals, 5 the stand-in mark.
+ALLOW_COLUMNS = 6
+#: Column of the visibility table that marks a *stand-in* group (1) or not (0).
+STAND_IN = 5
+
 
 def no_walls(ncells):
     """The visibility tables of a scene without thin faces on a grid of ``ncells`` cells."""
@@ -141,7 +148,7 @@ def hidden(xi, zi, gi, xj, zj, gj, px, pz, lo, hi, cell_faces, faces, allow):
     if gi < 0:
         if _outranked(xi, zi, gj, faces, allow):
             return True
-        if allow[gj, 5] != 0 and not blocked(xi, zi, px, pz, lo, hi, cell_faces, faces):
+        if allow[gj, STAND_IN] != 0 and not blocked(xi, zi, px, pz, lo, hi, cell_faces, faces):
             return True
     for k in range(lo, hi):
         o = cell_faces[k]
