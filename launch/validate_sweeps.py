@@ -7,6 +7,7 @@
     python launch/validate_sweeps.py --run pareto_breakwater_wendland  # 12 cells, about 12 min
     python launch/validate_sweeps.py --run stability # 27 cells, about 8 min on 2 cores
     python launch/validate_sweeps.py --run stability_xsph  # 8 cells, about 3 min
+    python launch/validate_sweeps.py --run stability_breakwater  # 18 cells, about 30 min
     python launch/validate_sweeps.py                 # writes docs/validation/sweeps.md
 
 The sweeps are ``psph sweep`` runs (psph.sweep.run_sweep) under runs/validation/sweeps/;
@@ -80,6 +81,13 @@ SWEEPS = {
                                        sets=["numerics.kernel=wendland", "numerics.h_over_dx=2"]
                                        + BREAKWATER_SETS, metrics=["harmonic", "erms", "m0hf"],
                                        gauges=BREAKWATER_GAUGES),
+    # stability map of the paper's breakwater (H = 0.1 m, HY, the scene's wall contact):
+    # CFL x delta x alpha, each cell stable or failed with its cause
+    "stability_breakwater": dict(scene="vertical_breakwater",
+                                 vary=["numerics.cfl=1.0,1.5", "numerics.delta=0.02,0.1,0.2",
+                                       "numerics.alpha=0,0.01,0.05"],
+                                 sets=BREAKWATER_SETS, metrics=["m0hf"],
+                                 gauges=BREAKWATER_GAUGES),
     # stability map of the violent case: the dam break at H/20, every cell stable or failed
     "stability": dict(scene="dam_break",
                       vary=["numerics.cfl=0.5,1.0,1.5", "numerics.delta=0.02,0.1,0.2",
@@ -223,6 +231,51 @@ def pareto_wendland_section(rows):
     return lines + ["", "![pareto, Wendland](sweeps_pareto_wendland.png)", ""]
 
 
+def _breakwater_section(rows, title, kernel_note):
+    """Every cell of a small-breakwater Pareto sweep, the front's marked *, and the cheapest
+    cells within 5 % and 1 % of the first harmonic."""
+    for r in rows:
+        r["error"] = abs(float(r["p1_error"]))
+    ok = [r for r in rows if str(r["status"]) == "completed" and math.isfinite(r["error"])]
+    front = {int(ok[i]["cell"]) for i in sweep.pareto_front([r["wall_s"] for r in ok],
+                                                             [r["error"] for r in ok])}
+    lines = [f"## {title}", "",
+             "Error = the worst |p1/p1,theory - 1| of dp at the two submerged wall gauges "
+             "(z/d = 0.79, 0.93) against second-order standing-wave theory over the last six "
+             "periods (docs/sweeps.md, harmonic); e_RMS (Pa) and m0hf/m0 of the same gauges "
+             f"beside it. Over dx = 2 m / n (d/dx below), CFL and AN/HY; {kernel_note} Every "
+             "cell, the front's marked *; wall time of each cell on one core, two cells at a "
+             "time.", "",
+             "| cell | d/dx | CFL | diffusion | p1 error | e_RMS (Pa) | m0hf/m0 | steps | "
+             "wall s |", "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        done = str(r["status"]) == "completed"
+        star = "*" if done and int(r["cell"]) in front else ""
+        d_dx = 0.54 / float(r["numerics.dx"])
+        lines.append(f"| {star}{int(r['cell'])} | {d_dx:.0f} | {_fmt(r['numerics.cfl'])} | "
+                     f"{r['numerics.diffusion']} | "
+                     + (f"{100 * float(r['p1_error']):+.1f} % | {_fmt(r['erms'])} | "
+                        f"{_fmt(r['m0hf'], 2)} | " if done else
+                        f"{str(r['status'])[:60]} | | | ")
+                     + f"{int(float(r['steps']))} | {_fmt(r['wall_s'])} |")
+    lines += [""] + _cheapest_lines(ok, with_h=False)
+    return lines
+
+
+def pareto_breakwater_section(rows):
+    return _breakwater_section(
+        rows, "Pareto front: error against wall time (vertical_breakwater_small)",
+        "the Gaussian at h/dx = 4/3.") + ["", "![pareto, breakwater]"
+                                          "(sweeps_pareto_breakwater.png)", ""]
+
+
+def pareto_breakwater_wendland_section(rows):
+    return _breakwater_section(
+        rows, "Pareto front at h/dx = 2 with Wendland (vertical_breakwater_small)",
+        "Wendland's kernel at h/dx = 2 (`numerics.kernel = \"wendland\"`), d/20 to d/40.") + [
+        "", "![pareto, breakwater, Wendland](sweeps_pareto_breakwater_wendland.png)", ""]
+
+
 def _stability_cell(r):
     """A dam-break cell: stable with its band fraction and wall returns, or failed with its
     cause and t* (H = 0.3 m)."""
@@ -256,6 +309,37 @@ def stability_section(rows):
     stable = sum(str(r["status"]) == "completed" for r in rows)
     lines += [f"{stable} of {len(rows)} cells stable.", "", "![stability](sweeps_stability.png)", ""]
     return lines
+
+
+def stability_breakwater_section(rows):
+    cfls = list(dict.fromkeys(r["numerics.cfl"] for r in rows))
+    deltas = list(dict.fromkeys(r["numerics.delta"] for r in rows))
+    alphas = list(dict.fromkeys(r["numerics.alpha"] for r in rows))
+    lines = ["## Stability map: the paper's breakwater (vertical_breakwater, H = 0.1 m, HY)", "",
+             "Each cell: stable (the run reached t_end = 9.5 s) with m0hf/m0 of dp at the two "
+             "submerged wall gauges over the last six periods (docs/sweeps.md, m0hf) and its "
+             "wall returns, or failed with its cause and time. The scene's wall contact "
+             "(kappa = 0.3) is on in every cell; the defaults (CFL 1, delta 0.1, alpha 0.01) "
+             "are marked *.", ""]
+    for a in alphas:
+        lines += [f"alpha = {a:g}:", "", "| CFL \\ delta | " + " | ".join(f"{d:g}" for d in deltas)
+                  + " |", "|---" * (1 + len(deltas)) + "|"]
+        for c in cfls:
+            cells = []
+            for d in deltas:
+                r = next(r for r in rows if r["numerics.cfl"] == c and r["numerics.delta"] == d
+                         and r["numerics.alpha"] == a)
+                star = "*" if (c, d, a) == (1.0, 0.1, 0.01) else ""
+                if str(r["status"]) == "completed":
+                    cells.append(f"{star}stable, m0hf {_fmt(r['m0hf'], 2)}, "
+                                 f"{int(float(r['wall_returns']))} returns")
+                else:
+                    cells.append(f"{star}**failed** ({r['failure_cause']}, t = "
+                                 f"{_fmt(r['failure_t'])} s)")
+            lines.append(f"| {c:g} | " + " | ".join(cells) + " |")
+        lines.append("")
+    stable = sum(str(r["status"]) == "completed" for r in rows)
+    return lines + [f"{stable} of {len(rows)} cells stable.", ""]
 
 
 def stability_xsph_section(rows):
@@ -297,8 +381,11 @@ def report():
            "[../sweeps.md](../sweeps.md).", ""]
     for name, section in (("fig8", fig8_section), ("pareto", pareto_section),
                           ("pareto_wendland", pareto_wendland_section),
+                          ("pareto_breakwater", pareto_breakwater_section),
+                          ("pareto_breakwater_wendland", pareto_breakwater_wendland_section),
                           ("stability", stability_section),
-                          ("stability_xsph", stability_xsph_section)):
+                          ("stability_xsph", stability_xsph_section),
+                          ("stability_breakwater", stability_breakwater_section)):
         out.append(f"<!-- sweep: {name} -->")
         csv_path = RUNS / name / "sweep.csv"
         if not csv_path.exists():

@@ -13,6 +13,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.ticker  # noqa: E402
 import numpy as np  # noqa: E402
 
 from . import waves  # noqa: E402
@@ -345,6 +346,14 @@ def _metric_columns(rows, metrics):
     return [k for k in keys if any(np.isfinite(float(r.get(k, np.nan))) for r in rows)]
 
 
+def _tick_label(value):
+    """A varied value as a short tick label: numbers to 4 significant digits."""
+    try:
+        return f"{float(value):.4g}"
+    except (TypeError, ValueError):
+        return str(value)
+
+
 def sweep_figure(rows, varied, metrics, path):
     """``sweep.png`` of ``psph sweep``: each metric against the first varied key, one line
     per combination of the others (blown-up cells marked x at the axis), and, with an error
@@ -370,7 +379,7 @@ def sweep_figure(rows, varied, metrics, path):
             failed = [p for p, r in zip(pos, grp) if str(r["status"]).startswith("failed")]
             if failed:
                 ax.plot(failed, [0] * len(failed), "kx", ms=9)
-        ax.set_xticks(range(len(xs)), [str(x) for x in xs])
+        ax.set_xticks(range(len(xs)), [_tick_label(x) for x in xs])
         ax.set_xlabel(first)
         ax.set_ylabel(key + (" (Pa)" if key == "erms" else ""))
         ax.grid(alpha=0.3)
@@ -395,6 +404,8 @@ def sweep_figure(rows, varied, metrics, path):
         ax.set_ylabel(f"|{err_key}|")
         ax.set_xscale("log")
         ax.set_yscale("log")
+        # the minor ticks' labels of a log axis spanning less than a decade overlap
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
         ax.legend(fontsize=7)
         ax.grid(alpha=0.3, which="both")
     return _save(fig, path)
