@@ -1,6 +1,8 @@
 """Sweeps of run time against error: the paper's Fig. 8 analogue and a Pareto front.
 
     python launch/validate_sweeps.py --run fig8      # 15 cells, about 30 min on 2 cores
+    python launch/validate_sweeps.py --run fig8_large_reference  # 1 cell, about 6 min
+    python launch/validate_sweeps.py --run fig8_large  # 15 cells, about 20 min
     python launch/validate_sweeps.py --run pareto    # 48 cells, about 20 min on 2 cores
     python launch/validate_sweeps.py --run pareto_wendland  # 24 cells, about 10 min
     python launch/validate_sweeps.py --run pareto_breakwater  # 16 cells, about 30 min
@@ -66,6 +68,19 @@ SWEEPS = {
                                   "output.particles=false", "output.checkpoint_wall_s=120",
                                   "output.progress_s=600"],
                             metrics=["standing", "m0hf"]),
+    # the finest HY run of the paper's breakwater this machine affords (d/40, one cell): the
+    # reference of fig8_large, the experiments not being public
+    "fig8_large_reference": dict(scene="vertical_breakwater",
+                                 vary=["numerics.dx=" + f"{2.0 / 148:.15g}"],
+                                 sets=BREAKWATER_SETS, metrics=["m0hf"],
+                                 gauges=BREAKWATER_GAUGES),
+    # Fig. 8 on the paper's wave (H = 0.1 m, d/30): e_RMS of dp against that reference
+    "fig8_large": dict(scene="vertical_breakwater",
+                       vary=["numerics.delta=0.02,0.05,0.1,0.15,0.2",
+                             "numerics.diffusion=MO,AN,HY"],
+                       sets=BREAKWATER_SETS, metrics=["erms", "m0hf"],
+                       gauges=BREAKWATER_GAUGES,
+                       reference=RUNS / "fig8_large_reference" / "cell_000"),
     # error against wall time on the small breakwater: the first harmonic of dp at the two
     # submerged wall gauges against second-order theory, over dx (d/20 to d/50, the face on
     # a lattice line at every one), CFL and AN/HY (MO's decay at delta 0.1: the Fig. 8 table)
@@ -105,7 +120,8 @@ def run(name, jobs):
     spec = SWEEPS[name]
     return sweep.run_sweep(spec["scene"], sweep.parse_vary(spec["vary"]), RUNS / name,
                            sets=spec["sets"], metrics=spec["metrics"],
-                           gauges=spec.get("gauges", ()), jobs=jobs)
+                           gauges=spec.get("gauges", ()), reference=spec.get("reference"),
+                           jobs=jobs)
 
 
 def _fmt(v, digits=3):
@@ -156,6 +172,38 @@ def fig8_section(rows):
         lines.append(f"| {d:g} | " + " | ".join(_fmt(whole[(d, f)]) for f in forms) + " |")
     lines += ["", "![fig8](sweeps_fig8.png)", ""]
     return lines, wins
+
+
+def fig8_large_section(rows):
+    deltas = list(dict.fromkeys(r["numerics.delta"] for r in rows))
+    forms = list(dict.fromkeys(r["numerics.diffusion"] for r in rows))
+    lines = ["## Fig. 8 on the paper's wave: e_RMS against delta (vertical_breakwater)", "",
+             "e_RMS (Pa) of dp at the two submerged wall gauges (z/d = 0.79, 0.93) over the "
+             "last six periods (docs/sweeps.md, erms) against the finest HY run this machine "
+             "affords, d/40 at delta 0.1 (`--run fig8_large_reference`; the experiments are "
+             "not public, so this is a convergence error, not an error against the "
+             "laboratory). The cells are d/30, H = 0.1 m, T = 0.8 s, the scene's wall contact "
+             "on. In brackets: m0hf/m0 (eq. 19), the larger of the two gauges. Wall time of "
+             "each cell on one core, two at a time.", "",
+             "| delta | " + " | ".join(forms) + " | " + " | ".join(f"{f} wall s" for f in forms)
+             + " |", "|---" * (1 + 2 * len(forms)) + "|"]
+    best = {}
+    for d in deltas:
+        cells = {r["numerics.diffusion"]: r for r in rows if r["numerics.delta"] == d}
+        vals = [f"{_fmt(cells[f]['erms'])} ({_fmt(cells[f]['m0hf'], 2)})"
+                if str(cells[f]["status"]) == "completed" else
+                f"**failed** ({cells[f]['failure_cause']}, t = {_fmt(cells[f]['failure_t'])} s)"
+                for f in forms]
+        lines.append(f"| {d:g} | " + " | ".join(vals) + " | "
+                     + " | ".join(_fmt(cells[f]["wall_s"]) for f in forms) + " |")
+        done = {f: float(cells[f]["erms"]) for f in forms if str(cells[f]["status"]) == "completed"}
+        if done:
+            best[d] = min(done, key=done.get)
+    wins = {f: sum(1 for v in best.values() if v == f) for f in forms}
+    lines += ["", "Lowest e_RMS per delta: " + ", ".join(f"{d:g}: {f}" for d, f in best.items())
+              + f" ({', '.join(f'{f} {n}' for f, n in wins.items())} of {len(best)}).", "",
+              "![fig8, paper's wave](sweeps_fig8_large.png)", ""]
+    return lines
 
 
 def _front(rows):
@@ -379,7 +427,8 @@ def report():
            "(`--run NAME`) under runs/validation/sweeps/; a section whose runs are not on "
            "this machine is carried over as it stood. Metric formulas: "
            "[../sweeps.md](../sweeps.md).", ""]
-    for name, section in (("fig8", fig8_section), ("pareto", pareto_section),
+    for name, section in (("fig8", fig8_section), ("fig8_large", fig8_large_section),
+                          ("pareto", pareto_section),
                           ("pareto_wendland", pareto_wendland_section),
                           ("pareto_breakwater", pareto_breakwater_section),
                           ("pareto_breakwater_wendland", pareto_breakwater_wendland_section),
