@@ -387,7 +387,8 @@ def stability_breakwater_section(rows):
             lines.append(f"| {c:g} | " + " | ".join(cells) + " |")
         lines.append("")
     stable = sum(str(r["status"]) == "completed" for r in rows)
-    return lines + [f"{stable} of {len(rows)} cells stable.", ""]
+    return lines + [f"{stable} of {len(rows)} cells stable.", "",
+                    "![stability, breakwater](sweeps_stability_breakwater.png)", ""]
 
 
 def stability_xsph_section(rows):

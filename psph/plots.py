@@ -346,6 +346,13 @@ def _metric_columns(rows, metrics):
     return [k for k in keys if any(np.isfinite(float(r.get(k, np.nan))) for r in rows)]
 
 
+def _completed_values(rows, key):
+    """``key`` of each row as a float, NaN for a cell that did not complete: a failed run's
+    metrics come from its record up to the failure and are not a result to plot or rank."""
+    return [float(r.get(key, np.nan)) if str(r["status"]) == "completed" else float("nan")
+            for r in rows]
+
+
 def _tick_label(value):
     """A varied value as a short tick label: numbers to 4 significant digits."""
     try:
@@ -373,7 +380,7 @@ def sweep_figure(rows, varied, metrics, path):
     for ax, key in zip(axes[0], keys):
         for label, grp in groups.items():
             pos = [xs.index(r[first]) for r in grp]
-            val = [float(r.get(key, np.nan)) for r in grp]
+            val = _completed_values(grp, key)
             name = ", ".join(f"{k.split('.')[-1]}={v}" for k, v in zip(others, label)) or key
             ax.plot(pos, val, "o-", label=name)
             failed = [p for p, r in zip(pos, grp) if str(r["status"]).startswith("failed")]
@@ -390,11 +397,11 @@ def sweep_figure(rows, varied, metrics, path):
         cost = [float(r.get("wall_s", np.nan)) for r in rows]
         if errors[0] != "period_error":  # the first harmonic's error, else e_RMS
             err_key = errors[0]
-            err = [abs(float(r.get(err_key, np.nan))) for r in rows]
+            err = np.abs(_completed_values(rows, err_key))
         else:  # the standing wave: the worse of its period and amplitude errors
             err_key = "max(period, amplitude error)"
-            err = [max(abs(float(r.get("period_error", np.nan))),
-                       abs(float(r.get("amplitude_error", np.nan)))) for r in rows]
+            err = np.maximum(np.abs(_completed_values(rows, "period_error")),
+                             np.abs(_completed_values(rows, "amplitude_error")))
         ax.plot(cost, err, "o", color="0.6")
         front = pareto_front(cost, err)
         ax.plot([cost[i] for i in front], [err[i] for i in front], "r-o", label="Pareto front")

@@ -116,6 +116,29 @@ def test_first_harmonic_error_reads_the_gauges_heights_from_the_scene(tmp_path):
     assert row["p1_error"] == pytest.approx(-0.1, abs=1e-9)
 
 
+def test_a_failed_cell_is_neither_plotted_nor_on_the_pareto_front(tmp_path, monkeypatch):
+    """A failed cell's metrics come from its record up to the failure: the figure leaves
+    them out, so a cheap blown-up cell cannot head the front."""
+    from psph import plots
+    rows = [{"cell": 0, "status": "completed", "wall_s": 10.0, "erms": 5.0},
+            {"cell": 1, "status": "failed: non-positive density", "wall_s": 2.0, "erms": 900.0},
+            {"cell": 2, "status": "completed", "wall_s": 20.0, "erms": 3.0}]
+    vals = plots._completed_values(rows, "erms")
+    assert vals[0] == 5.0 and math.isnan(vals[1]) and vals[2] == 3.0
+    fronts = []
+    real = sweep.pareto_front
+
+    def spy(cost, err):
+        fronts.append(real(cost, err))
+        return fronts[-1]
+
+    monkeypatch.setattr(sweep, "pareto_front", spy)
+    for r, v in zip(rows, ("0.1", "0.2", "0.3")):
+        r["numerics.delta"] = v
+    assert plots.sweep_figure(rows, ["numerics.delta"], ["erms"], tmp_path / "s.png")
+    assert fronts == [[0, 2]]  # with the failed cell it would be [1, ...]
+
+
 def test_sweep_runs_cells_records_failures_and_resumes_after_kill_9(tmp_path):
     """Three cells of the small standing wave; the sweep is killed (-9) while the second
     runs, after its first checkpoint.  Run again, it keeps the first cell as it was,
