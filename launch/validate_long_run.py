@@ -65,7 +65,7 @@ def measures(run_dir):
         dis.append(analysis.lattice_disorder(x, z, sc["numerics"]["dx"]))
     ts, E, dis = np.array(ts), np.array(E), np.array(dis)
     t, cols = analysis.read_gauges(run_dir / "gauges.csv")
-    pts = analysis.wall_points(cols, "wall:left")
+    pts = analysis.wall_points(cols, analysis.read_gauge_points(run_dir), sc, "wall:left")
     F = analysis.wall_force(np.array([z_d * d - d for z_d, _ in pts]),
                             np.array([cols[n] for _, n in pts]).T)
     centres, periods = analysis.period_drift(t, F, omega, periods_per_window=10)

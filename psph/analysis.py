@@ -197,27 +197,45 @@ def high_frequency_ratio(f, S, fp, m=3, fmin=None, fmax=None):
     return float(np.trapezoid(S[hf], f[hf]) / total) if total > 0 else float("nan")
 
 
-def height_of(base):
-    """z/d of a gauge point labelled ``<name>:z<(z - bed)/d>`` (docs/scenes.md, Gauges), or
-    None for any other label."""
-    label = base.rsplit(":", 1)[-1]
-    if not label.startswith("z"):
-        return None
-    try:
-        return float(label[1:])
-    except ValueError:
-        return None
+def read_gauge_points(run_dir):
+    """Where a run's gauges are: ``{name: {"gauge", "type", "x", "z"}}`` from its
+    ``gauge_points.csv`` (docs/output.md); a run directory without that file gets the same
+    table rebuilt from the resolved scene in its summary.json (:class:`psph.gauges.Gauges`,
+    which writes the file)."""
+    from pathlib import Path
+    run_dir = Path(run_dir)
+    path = run_dir / "gauge_points.csv"
+    if path.exists():
+        with open(path, newline="") as fh:
+            rows = list(csv.DictReader(fh))
+        for r in rows:
+            r["x"], r["z"] = float(r["x"]), float(r["z"])
+    else:
+        import json
+        from .gauges import Gauges
+        scene = json.loads((run_dir / "summary.json").read_text())["resolved_scene"]
+        rows = Gauges(scene, scene["numerics"]["dx"]).point_table()
+    return {r["name"]: {k: r[k] for k in ("gauge", "type", "x", "z")} for r in rows}
 
 
-def wall_points(cols, prefix=None):
-    """(z/d, dp column) of the columns ``<prefix>:z<value>:dp`` (any prefix when None),
-    sorted by height."""
+def wall_points(cols, points, scene, prefix=None):
+    """(z/d above the bed, dp column) of the pressure points of vertical wall gauges and of
+    point gauges (only the points of the gauge entry ``prefix`` when given), sorted by height.
+    ``points``: :func:`read_gauge_points`; heights are the points' positions, not their
+    names."""
+    bed, d = scene["water"]["bed"], scene["water"]["depth"]
+    rows = {}
+    for name, pt in points.items():
+        if pt["type"] in ("point", "wall") and name + ":dp" in cols:
+            rows.setdefault(pt["gauge"], []).append((name, pt))
     pts = []
-    for name in cols:
-        if name.endswith(":dp") and (prefix is None or name.startswith(prefix + ":z")):
-            z_d = height_of(name[:-3])
-            if z_d is not None:
-                pts.append((z_d, name))
+    for gauge, members in rows.items():
+        if prefix is not None and gauge != prefix:
+            continue
+        xs = [pt["x"] for _, pt in members]
+        if members[0][1]["type"] == "wall" and max(xs) - min(xs) > 1e-9 * max(1.0, abs(xs[0])):
+            continue  # a row along a floor or a slope: no single height profile
+        pts += [((pt["z"] - bed) / d, name + ":dp") for name, pt in members]
     return sorted(pts)
 
 
@@ -257,18 +275,19 @@ def wall_analysis(run_dir, periods=6, harmonics_m=3):
     t0 = max(t[-1] - periods * T, t[0])
     sel = t >= t0
     out = {"t": t, "window": (t0, t[-1]), "scene": scene, "points": {}}
+    points = read_gauge_points(run_dir)
+    bed, d = scene["water"]["bed"], scene["water"]["depth"]
     for name, v in cols.items():
         if not name.endswith(":dp"):
             continue
         base = name[:-3]
-        z_d = height_of(base)
-        z_d = float("nan") if z_d is None else z_d
+        z_d = (points[base]["z"] - bed) / d if base in points else float("nan")
         mean, amp, _ = harmonics(t[sel], v[sel], T, n=3)
         f, S = power_spectrum(t[sel], v[sel])
         out["points"][base] = {"z_d": z_d, "dp": v, "amp": amp, "mean": mean, "f": f, "S": S,
                                "m0hf": high_frequency_ratio(f, S, 1.0 / T, m=harmonics_m),
                                "wet": bool(np.any(cols.get(base + ":p", v)[sel] > 0))}
-    prof = wall_points(cols, "profile")
+    prof = wall_points(cols, points, scene, "profile")
     if prof:
         z_d = np.array([zd for zd, _ in prof])
         swl = int(np.argmin(np.abs(z_d - 1.0)))

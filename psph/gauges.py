@@ -29,6 +29,9 @@ class Gauges:
 
     def __init__(self, scene, dx):
         self.names = []
+        #: per pressure point: the [[gauge]] entry (or structure face) it belongs to, its type
+        self.entries = []
+        self.kinds = []
         self.wave_names = []
         self.wave_x = []
         #: indices (into names) of the points that also record the fluid velocity
@@ -44,6 +47,8 @@ class Gauges:
                 if g["velocity"]:
                     self.velocity_index.append(len(self.names))
                 self.names.append(g["name"])
+                self.entries.append(g["name"])
+                self.kinds.append("point")
                 qx.append(g["x"])
                 qz.append(g["z"])
             else:
@@ -59,6 +64,8 @@ class Gauges:
                     labels = [f"s{i:03d}" for i in range(len(pts))]
                 for pt, label in zip(pts, labels):
                     self.names.append(f"{g['name']}:{label}")
+                    self.entries.append(g["name"])
+                    self.kinds.append("wall")
                     qx.append(pt[0])
                     qz.append(pt[1])
         self.velocity_index = np.array(self.velocity_index, dtype=np.int64)
@@ -143,6 +150,16 @@ class Gauges:
         for n in self.velocity_names:
             cols += [f"{n}:u", f"{n}:w"]
         return cols + [f"{n}:eta" for n in self.wave_names]
+
+    def point_table(self):
+        """Where every gauge is, one dict per gauge in column order: the pressure points
+        (``name``, ``gauge``: the entry it belongs to, ``type``: point or wall, ``x``, ``z``),
+        then the wave gauges (type wave, ``z`` NaN: a vertical line).  What the run writes to
+        ``gauge_points.csv`` (docs/output.md), so the analysis reads positions, not names."""
+        rows = [{"name": n, "gauge": e, "type": k, "x": float(x), "z": float(z)}
+                for n, e, k, x, z in zip(self.names, self.entries, self.kinds, self.x, self.z)]
+        return rows + [{"name": n, "gauge": n, "type": "wave", "x": float(x), "z": float("nan")}
+                       for n, x in zip(self.wave_names, self.wave_x)]
 
     def row(self, p, dp, u, w, eta):
         """One CSV row in :meth:`columns` order."""

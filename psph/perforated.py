@@ -1,8 +1,9 @@
 """Analysis of perforated-caisson runs: face profiles, forces, slot flow, reflection.
 
-Reads a run directory (``summary.json`` and ``gauges.csv``); the gauge positions come from the
-resolved scene (:class:`psph.gauges.Gauges` rebuilds them exactly as the run placed them), not
-from the gauge names.  Every formula is stated in docs/validation/perforated.md.
+Reads a run directory (``summary.json``, ``gauges.csv`` and ``gauge_points.csv``); the gauge
+positions come from the run's record of them (:func:`psph.analysis.read_gauge_points`) or, for
+a caisson's faces, from the resolved scene (:class:`psph.gauges.Gauges` rebuilds them exactly
+as the run placed them), never from the gauge names.  Every formula is stated in docs/validation/perforated.md.
 """
 import json
 from pathlib import Path
@@ -10,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from . import structures, waves
-from .analysis import lowpass, read_gauges
+from .analysis import lowpass, read_gauge_points, read_gauges
 from .gauges import Gauges
 from .scene import as_raw
 
@@ -227,10 +228,10 @@ def wall_analysis_flat(run_dir, prefix="wall", harmonics=HARMONICS):
         names = list(cols)
         cols = dict(zip(names, lowpass(t, np.array([cols[n] for n in names]),
                                        (harmonics + 0.5) / T, (harmonics + 2.0) / T)))
-    g = Gauges(scene, scene["numerics"]["dx"])
-    names = [n for n in g.names if n.startswith(prefix + ":")]
-    z = np.array([g.z[g.names.index(n)] for n in names])
-    x = g.x[g.names.index(names[0])]
+    points = read_gauge_points(run_dir)
+    names = [n for n, pt in points.items() if pt["gauge"] == prefix and pt["type"] == "wall"]
+    z = np.array([points[n]["z"] for n in names])
+    x = points[names[0]]["x"]
     dp = np.array([cols[n + ":dp"] for n in names])
     win = analysis_window(scene, x, x)
     sel = (t >= win[0]) & (t <= win[1])

@@ -14,7 +14,7 @@ from . import scene as scenes
 from .io.hdf5 import CheckpointError, RunFile, choose_driver, read_checkpoint, write_checkpoint
 from .io.output import (GaugeWriter, OutputError, SpaceReserve, check_out_dir,
                         describe_os_error, free_bytes, is_disk_full, make_out_dir,
-                        write_json_atomic)
+                        write_gauge_points, write_json_atomic)
 from .parallel.reducer import world
 from .sanity import EarlyWarning, scene_warnings
 from .simulation import Simulation, SimulationError, run_loop, scene_hash
@@ -73,7 +73,7 @@ def _fault_hook(rank):
 
 
 #: files a run writes through a temporary name; a failed run removes what is left of them
-TEMPORARY = ("summary.json.tmp", "gauges.csv.tmp", "run.xdmf.tmp", "checkpoint.h5.tmp")
+TEMPORARY = ("summary.json.tmp", "gauges.csv.tmp", "gauge_points.csv.tmp", "run.xdmf.tmp", "checkpoint.h5.tmp")
 
 
 def _clean_temporary(out_dir):
@@ -216,6 +216,7 @@ def _run(comm, path, scene, out_dir, threads, progress, restart=None):
     # the scene and the checkpoint are good: from here on the run writes files
     _on_rank0(comm, make_out_dir, out_dir)
     reserve = _on_rank0(comm, SpaceReserve, out_dir)
+    _on_rank0(comm, write_gauge_points, out_dir / "gauge_points.csv", sim.gauges.point_table())
     if rank == 0 and scene["wavemaker"]["type"] == "irregular" and restart is None:
         write_wavemaker_spectrum(out_dir / "wavemaker_spectrum.csv", sim.piston)
     progress.update(steps=sim.step_count, t_end=sim.t)

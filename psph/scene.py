@@ -72,6 +72,17 @@ def _name(key, v):
 _name.doc = "plain file name (it names the output folder runs/<name>)"
 
 
+def _column(key, v):
+    _str(key, v)
+    if not v or any(c in v for c in ',"') or any(ord(c) < 32 for c in v):
+        raise SceneError(f"{key} = {v!r}: must be a non-empty name without ',', '\"' or "
+                         f"control characters: it heads columns of gauges.csv")
+    return v
+
+
+_column.doc = "name without ',' or '\"' (it heads CSV columns)"
+
+
 def _bool(key, v):
     if not isinstance(v, bool):
         raise SceneError(f"{key} = {v!r}: expected true or false")
@@ -330,12 +341,12 @@ TABLES = {
                     "structure": (_bool, False, "", "a breakwater wall: carries the HY MO zone")},
     },
     "gauge": {
-        "point": {"name": (_str, REQUIRED, "", "gauge name (column prefix)"),
+        "point": {"name": (_column, REQUIRED, "", "gauge name (column prefix)"),
                   "x": (_num(), REQUIRED, "m", "position"), "z": (_num(), REQUIRED, "m", "position"),
                   "velocity": (_bool, False, "", "also record the fluid velocity (columns <name>:u, <name>:w)")},
-        "wave": {"name": (_str, REQUIRED, "", "wave gauge name; column <name>:eta"),
+        "wave": {"name": (_column, REQUIRED, "", "wave gauge name; column <name>:eta"),
                  "x": (_num(), REQUIRED, "m", "position of the vertical line")},
-        "wall": {"name": (_str, REQUIRED, "", "gauge name; columns <name>:z<(z-bed)/d>:p|dp"),
+        "wall": {"name": (_column, REQUIRED, "", "gauge name; columns <name>:z<(z-bed)/d>:p|dp"),
                  "start": (_point, REQUIRED, "m", "first point of the wall segment"),
                  "end": (_point, REQUIRED, "m", "last point of the wall segment"),
                  "spacing": (_num(0.0), 0.0, "m", "distance between points (0: dx)")},

@@ -118,7 +118,8 @@ def erms_reference(run_dir, ref_dir, gauges=(), window=None):
 def erms_standing_theory(run_dir, gauges=(), window=None):
     """e_RMS of dp at the wall gauges below the SWL against second-order standing-wave theory
     at a reflecting wall (waves.standing_wall_pressure, wall amplitude a = H of the piston's
-    target wave), the theory's phase fitted to the run's first harmonic (Pa)."""
+    target wave), the theory's phase fitted to the run's first harmonic (Pa).  The gauges:
+    point gauges and vertical wall rows (analysis.wall_points), at their recorded heights."""
     from .waves import standing_wall_pressure
     run_dir = Path(run_dir)
     scene = json.loads((run_dir / "summary.json").read_text())["resolved_scene"]
@@ -127,11 +128,10 @@ def erms_standing_theory(run_dir, gauges=(), window=None):
     t, cols = analysis.read_gauges(run_dir / "gauges.csv")
     sel = _window(t, window)
     names = _dp_columns(cols, gauges)
-    pts = []
-    for n in names:
-        z_d = analysis.height_of(n)
-        if z_d is not None and z_d * d <= d + 1e-9:
-            pts.append((n, z_d * d - d))
+    wanted = {n + ":dp" for n in names}
+    pts = [(col[:-3], z_d * d - d)
+           for z_d, col in analysis.wall_points(cols, analysis.read_gauge_points(run_dir), scene)
+           if col in wanted and z_d * d <= d + 1e-9]
     if not pts or sel.sum() < 4:
         return float("nan")
     w = 2 * math.pi / T
@@ -212,7 +212,7 @@ def standing_errors(run_dir, window=None):
         return {}
     t, cols = analysis.read_gauges(run_dir / "gauges.csv")
     d, k, omega0 = analysis.standing_wave_theory(scene)
-    pts = analysis.wall_points(cols)
+    pts = analysis.wall_points(cols, analysis.read_gauge_points(run_dir), scene)
     if len(pts) < 2:
         return {}
     z = np.array([z_d * d for z_d, _ in pts]) + scene["water"]["bed"]

@@ -12,6 +12,7 @@ import h5py
 import numpy as np
 import pytest
 
+from psph import analysis
 from psph.io.hdf5 import CheckpointError, has_mpio, read_checkpoint
 from psph.parallel.reducer import world
 
@@ -71,6 +72,17 @@ def test_run_h5_holds_the_final_state_and_xdmf_references_it(tmp_path):
         assert np.array_equal(last["rho"][...][order], c["rho"][...][co])
         assert f["gauges/p"].shape[1] == len(json.loads(f["gauges"].attrs["names"]))
         assert json.loads(f.attrs["scene"])["scene"]["name"] == "standing_wave"
+    # the gauges' positions are in the output, one row per dp column then the wave gauges
+    points = analysis.read_gauge_points(out)
+    _, cols = analysis.read_gauges(out / "gauges.csv")
+    assert [n + ":dp" for n, pt in points.items() if pt["type"] != "wave"] == [
+        c for c in cols if c.endswith(":dp")]
+    wall = summ["resolved_scene"]["gauge"][0]
+    rows = [pt for pt in points.values() if pt["gauge"] == wall["name"]]
+    assert [pt["z"] for pt in rows] == pytest.approx(
+        np.linspace(wall["start"][1], wall["end"][1], len(rows)), abs=1e-15)
+    assert all(pt["x"] == wall["start"][0] for pt in rows)
+    with h5py.File(out / "run.h5", "r") as f:
         # every DataItem of the XDMF names an existing dataset of the stated shape
         tree = ET.parse(out / "run.xdmf")
         items = tree.getroot().iter("DataItem")

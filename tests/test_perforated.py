@@ -158,8 +158,8 @@ def test_caisson_at_rest_stays_at_rest(front_thickness, returns):
 @pytest.mark.slow
 @pytest.mark.parametrize("scene", ["perforated_1_small", "perforated_2_small"])
 def test_small_caisson_runs_end_to_end_on_two_ranks(tmp_path, scene):
-    """The CI variants on 2 ranks: the run completes with mass exact and no particle inside a
-    solid, the waves load the caisson (force maximum within a factor of 3 of Goda's
+    """The CI variants on 2 ranks: the run completes with mass exact, no particle inside a
+    solid and at most a few put back by the wall-return net, the waves load the caisson (force maximum within a factor of 3 of Goda's
     order-of-magnitude estimate for a vertical wall), and psph plot makes the caisson
     figures."""
     out = tmp_path / scene
@@ -172,6 +172,10 @@ def test_small_caisson_runs_end_to_end_on_two_ranks(tmp_path, scene):
     assert summ["status"] == "completed"
     assert summ["particles_inside_solids"] == 0
     assert summ["mass_drift"] < 1e-12
+    # the scenes' wall contact holds the slots' jets off the faces: 1 and 0 wall returns
+    # measured (282 and 378 without it, docs/validation/walls.md); 10 leaves room for the
+    # realisation
+    assert summ["wall_returns"] <= 10, summ["wall_returns"]
     from psph.perforated import caisson_analysis
     a = caisson_analysis(out)
     sc = a["scene"]

@@ -13,6 +13,7 @@ import pytest
 
 from psph import analysis, sweep, waves
 from psph import scene as S
+from psph.io.output import write_gauge_points
 from psph.scene import SceneError
 
 PSPH = [sys.executable, "-m", "psph.cli"]
@@ -35,8 +36,14 @@ def test_pareto_front_keeps_the_undominated_points():
     assert sweep.pareto_front(cost, err) == [0, 1, 5, 3]
 
 
-def _write_run(folder, scene, t, columns):
+def _write_run(folder, scene, t, columns, points=None):
+    """A run directory with ``columns`` as gauges.csv; ``points`` {name: (gauge, x, z)} as
+    gauge_points.csv (without it the analysis rebuilds the scene's own gauges)."""
     folder.mkdir(parents=True, exist_ok=True)
+    if points is not None:
+        write_gauge_points(folder / "gauge_points.csv",
+                           [{"name": n, "gauge": g, "type": "wall", "x": x, "z": z}
+                            for n, (g, x, z) in points.items()])
     (folder / "summary.json").write_text(json.dumps({
         "resolved_scene": scene, "status": "completed", "c0": 10 * math.sqrt(9.81 * 0.5),
         "wall_s": 1.0}))
@@ -49,20 +56,28 @@ def _write_run(folder, scene, t, columns):
 
 def test_standing_wave_metrics_are_zero_on_linear_theory(tmp_path):
     """A record made of linear theory itself (every wall gauge rho g a cosh k(z+d)/cosh kd
-    cos wt) gives period and amplitude errors of zero to the fit's precision."""
+    cos wt) gives period and amplitude errors of zero to the fit's precision.  The points'
+    names carry no height: the analysis reads the heights from gauge_points.csv, and the
+    same record listed at half the heights is measured against the theory there."""
     _, sc = S.load("standing_wave")
     d, k, w = analysis.standing_wave_theory(sc)
     a, rho, g = sc["initial"]["amplitude"], sc["physics"]["rho0"], sc["physics"]["g"]
     t = np.arange(0.0, 3.6, 0.005)
-    cols = {}
-    for zd in np.linspace(0.0, 1.0, 11):
+    cols, points = {}, {}
+    for i, zd in enumerate(np.linspace(0.0, 1.0, 11)):
         z = zd * d
-        cols[f"wall:left:z{round(zd, 3):g}:dp"] = (rho * g * a * np.cosh(k * z) / math.cosh(k * d)
-                                                   * np.cos(w * t))
-    _write_run(tmp_path / "run", sc, t, cols)
+        cols[f"wall:left:n{i}:dp"] = (rho * g * a * np.cosh(k * z) / math.cosh(k * d)
+                                      * np.cos(w * t))
+        points[f"wall:left:n{i}"] = ("wall:left", 0.0, sc["water"]["bed"] + z)
+    _write_run(tmp_path / "run", sc, t, cols, points)
     res = sweep.standing_errors(tmp_path / "run")
     assert abs(res["period_error"]) < 1e-6
     assert abs(res["amplitude_error"]) < 2e-3  # the trapezoid force over 11 points
+    bed = sc["water"]["bed"]
+    squeezed = {n: (gauge, x, bed + 0.5 * (z - bed)) for n, (gauge, x, z) in points.items()}
+    _write_run(tmp_path / "squeezed", sc, t, cols, squeezed)
+    # each point then reads theory from twice its listed height: 33 % high
+    assert sweep.standing_errors(tmp_path / "squeezed")["amplitude_error"] > 0.2
 
 
 def test_erms_against_a_reference_and_against_theory(tmp_path):
@@ -76,11 +91,12 @@ def test_erms_against_a_reference_and_against_theory(tmp_path):
     assert sweep.erms_reference(tmp_path / "run", tmp_path / "ref") == pytest.approx(
         3 / math.sqrt(2), rel=1e-12)
     wm, d = sc["wavemaker"], sc["water"]["depth"]
-    cols = {}
-    for zd in (0.5, 0.79, 0.93):
+    cols, points = {}, {}
+    for i, zd in enumerate((0.5, 0.79, 0.93)):
         th, _ = waves.standing_wall_pressure(zd * d - d, t - 0.123, wm["height"], wm["period"], d)
-        cols[f"wall:z{zd:g}:dp"] = th
-    _write_run(tmp_path / "theory", sc, t, cols)
+        cols[f"wall:n{i}:dp"] = th
+        points[f"wall:n{i}"] = ("wall", 2.0, sc["water"]["bed"] + zd * d)
+    _write_run(tmp_path / "theory", sc, t, cols, points)
     peak = max(np.abs(c).max() for c in cols.values())
     assert sweep.erms_standing_theory(tmp_path / "theory", window=(1.0, 4.0)) < 1e-3 * peak
 

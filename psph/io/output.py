@@ -88,6 +88,27 @@ def write_json_atomic(path, data):
     os.replace(tmp, path)
 
 
+GAUGE_POINT_FIELDS = ("name", "gauge", "type", "x", "z")
+
+
+def write_gauge_points(path, rows):
+    """Write the gauges' positions (:meth:`psph.gauges.Gauges.point_table`) as CSV, through a
+    temporary file and a rename; x and z at full precision (repr).  An OSError (a full
+    disk) becomes an :class:`OutputError`."""
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    try:
+        with open(tmp, "w") as fh:
+            fh.write(",".join(GAUGE_POINT_FIELDS) + "\n")
+            for r in rows:
+                fh.write(f"{r['name']},{r['gauge']},{r['type']},{float(r['x'])!r},{float(r['z'])!r}\n")
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except OSError as exc:
+        raise OutputError(describe_os_error(path, exc)) from None
+
+
 #: where a generated docs page ends and the hand-written text below it begins
 PAGE_MARK = "<!-- generated above, written by hand below -->"
 
