@@ -6,7 +6,8 @@
 Runs go to runs/validation/perforated/<cell>; a cell whose summary.json says "completed" is
 not run again.  The cells: both caissons with HY, AN and MO at delta = 0.1; the same flume
 with a solid vertical wall at the caisson's seaward face; HY at three resolutions; caisson 1
-with a 0.04 m front wall (the least certain choice).  About 110 minutes in all on the 2-core VM.
+with a 0.04 m front wall (the least certain choice).  About 90 minutes in all on the 2-core VM
+with nothing else running.
 """
 import argparse
 import json
@@ -155,8 +156,8 @@ def report():
     # the run table
     lines += ["## Runs", "",
               "| cell | diffusion | dx (m) | fluid | steps | wall s | wall returns | inside | "
-              "mass drift | F_total max (N/m) | F_front max | F_back max | K_r |",
-              "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+              "escaped | mass drift | F_total max (N/m) | F_front max | F_back max | K_r |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for cell, rr in runs.items():
         sm = rr["summary"]
         num = rr["scene"]["numerics"]
@@ -167,7 +168,8 @@ def report():
             forces = f"{rr['wall']['F_max']:.0f} | - | -"
         lines.append(f"| {cell} | {num['diffusion']} | {num['dx']:.4g} | {sm['particles']} | "
                      f"{sm['steps']} | {sm['wall_s']:.0f} | {sm['wall_returns']} | "
-                     f"{sm['particles_inside_solids']} | {sm['mass_drift']:.1e} | {forces} | "
+                     f"{sm['particles_inside_solids']} | {sm.get('escaped', 0)} | "
+                     f"{sm['mass_drift']:.1e} | {forces} | "
                      f"{rr['refl']['K_r']:.3f} |")
     lines.append("")
     # reflection
