@@ -35,7 +35,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from psph import waves  # noqa: E402
-from psph.analysis import harmonics, read_gauges, split_second_harmonic  # noqa: E402
+from psph.analysis import split_second_harmonic, wave_gauge_harmonics  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs" / "validation"
@@ -56,23 +56,8 @@ def run(order, dx, out, gain=None, scene="wave_flume", extra=()):
 
 
 def analyse(out, periods=3, T=T):
-    t, cols = read_gauges(Path(out) / "gauges.csv")
-    names = sorted((float(k[2:-4]), k) for k in cols if k.startswith("wg") and k.endswith(":eta"))
-    t1 = t[-1]
-    t0 = t1 - periods * T
-    sel = t >= t0
-    rows = []
-    for x, name in names:
-        eta = cols[name][sel]
-        ts = t[sel]
-        per = [eta[(ts >= t0 + i * T) & (ts < t0 + (i + 1) * T)] for i in range(periods)]
-        h_ct = float(np.mean([p.max() - p.min() for p in per if len(p)]))
-        mean, amp, ph = harmonics(ts, eta, T, n=3)
-        c1, c2 = amp[0] * np.exp(1j * ph[0]), amp[1] * np.exp(1j * ph[1])
-        rows.append({"x": x, "H": h_ct, "a1": float(amp[0]), "a2": float(amp[1]),
-                     "a3": float(amp[2]), "mean": mean,
-                     "c1": [float(c1.real), float(c1.imag)], "c2": [float(c2.real), float(c2.imag)]})
-    return rows
+    """The wave along the flume over the last periods (psph.analysis.wave_gauge_harmonics)."""
+    return wave_gauge_harmonics(out, T, periods)
 
 
 def split(rows, k_free, x_max):

@@ -239,6 +239,36 @@ def wall_points(cols, points, scene, prefix=None):
     return sorted(pts)
 
 
+def wave_gauge_harmonics(run_dir, period, periods=3, prefix="wg"):
+    """The wave along a flume over the last ``periods`` periods of a run, one dict per wave
+    gauge whose name starts with ``prefix``, sorted by the gauge's recorded x
+    (:func:`read_gauge_points`): ``x``, ``H`` (crest-to-trough height, mean over the whole
+    periods), ``a1, a2, a3`` and ``mean`` (:func:`harmonics` of eta over the window), ``c1,
+    c2`` (the first two harmonics as [re, im] of amp e^(i phase)).
+    """
+    from pathlib import Path
+    run_dir = Path(run_dir)
+    t, cols = read_gauges(run_dir / "gauges.csv")
+    points = read_gauge_points(run_dir)
+    gauges = sorted((pt["x"], name) for name, pt in points.items()
+                    if pt["type"] == "wave" and name.startswith(prefix) and name + ":eta" in cols)
+    t1 = t[-1]
+    t0 = t1 - periods * period
+    sel = t >= t0
+    ts = t[sel]
+    rows = []
+    for x, name in gauges:
+        eta = cols[name + ":eta"][sel]
+        per = [eta[(ts >= t0 + i * period) & (ts < t0 + (i + 1) * period)] for i in range(periods)]
+        h_ct = float(np.mean([q.max() - q.min() for q in per if len(q)]))
+        mean, amp, ph = harmonics(ts, eta, period, n=3)
+        c1, c2 = amp[0] * np.exp(1j * ph[0]), amp[1] * np.exp(1j * ph[1])
+        rows.append({"x": float(x), "H": h_ct, "a1": float(amp[0]), "a2": float(amp[1]),
+                     "a3": float(amp[2]), "mean": float(mean),
+                     "c1": [float(c1.real), float(c1.imag)], "c2": [float(c2.real), float(c2.imag)]})
+    return rows
+
+
 def submerged_points(z_rel, amplitude):
     """Mask of the wall points more than ``amplitude`` below the SWL (``z_rel``: heights above
     it): those a wave of that amplitude never leaves dry."""

@@ -159,9 +159,9 @@ def test_caisson_at_rest_stays_at_rest(front_thickness, returns):
 @pytest.mark.parametrize("scene", ["perforated_1_small", "perforated_2_small"])
 def test_small_caisson_runs_end_to_end_on_two_ranks(tmp_path, scene):
     """The CI variants on 2 ranks: the run completes with mass exact, no particle inside a
-    solid and at most a few put back by the wall-return net, the waves load the caisson (force maximum within a factor of 3 of Goda's
-    order-of-magnitude estimate for a vertical wall), and psph plot makes the caisson
-    figures."""
+    solid and at most a few put back by the wall-return net, the waves load the caisson
+    (force maximum within a factor of 3 of Goda's order-of-magnitude estimate for a
+    vertical wall), and psph plot makes the caisson figures."""
     out = tmp_path / scene
     env = dict(os.environ, NUMBA_NUM_THREADS="1")
     res = subprocess.run([str(BIN / "mpiexec"), "-n", "2", str(BIN / "psph"), "run", scene,

@@ -190,3 +190,35 @@ def test_second_order_choice_reaches_the_piston_and_the_checkpoint_hash():
     assert scene_hash(removing) == scene_hash(madsen) != scene_hash(full)
     with pytest.raises(S.SceneError, match="wavemaker.second_order"):
         S.load("vertical_breakwater_small", ["wavemaker.second_order=schaffer"])
+
+
+def test_wave_gauge_harmonics_read_the_gauges_positions_not_their_names(tmp_path):
+    """A progressive wave eta = a1 cos(kx - wt) + a2 cos(2(kx - wt)) at three wave gauges whose
+    names carry no position: the rows come sorted by the recorded x, each with H = 2 a1 (the
+    crest-to-trough height of this sum, a2 < a1/4), a1, a2, and the first harmonic's phase
+    (eta_1 = a1 cos(w t - phase)) growing by k times the gauges' distance."""
+    from psph.analysis import wave_gauge_harmonics
+    from psph.io.output import write_gauge_points
+    T, k, a1, a2 = 0.8, 4.0, 0.05, 0.004
+    xs = {"wgC": 2.5, "wgA": 0.5, "wgB": 1.25}
+    t = np.arange(0.0, 8.0, 0.002)
+    w = 2 * math.pi / T
+    names = list(xs)
+    cols = {n: a1 * np.cos(k * xs[n] - w * t) + a2 * np.cos(2 * (k * xs[n] - w * t)) for n in names}
+    rows = ["t," + ",".join(n + ":eta" for n in names)]
+    rows += [",".join([repr(float(ti))] + [repr(float(cols[n][i])) for n in names])
+             for i, ti in enumerate(t)]
+    (tmp_path / "gauges.csv").write_text("\n".join(rows) + "\n")
+    write_gauge_points(tmp_path / "gauge_points.csv",
+                       [{"name": n, "gauge": n, "type": "wave", "x": xs[n], "z": float("nan")}
+                        for n in names])
+    out = wave_gauge_harmonics(tmp_path, T, periods=3)
+    assert [r["x"] for r in out] == [0.5, 1.25, 2.5]
+    for r in out:
+        assert r["a1"] == pytest.approx(a1, rel=1e-6) and r["a2"] == pytest.approx(a2, rel=1e-5)
+        assert abs(r["mean"]) < 1e-8
+        # crest a1 + a2, trough -a1 + a2 (at phase pi): the height is 2 a1
+        assert r["H"] == pytest.approx(2 * a1, rel=1e-3)
+    ph = [math.atan2(r["c1"][1], r["c1"][0]) for r in out]
+    step = (ph[1] - ph[0]) % (2 * math.pi)
+    assert step == pytest.approx((k * 0.75) % (2 * math.pi), abs=1e-6)
