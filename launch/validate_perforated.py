@@ -109,11 +109,11 @@ def _rest_check():
     from psph import cases
     r = cases.run_at_rest(cases.caisson_tank(t_end=2.0), window=0.3)
     names = np.array(r["names"])
-    faces = np.array([n.split(":")[1] for n in names])
+    entries = np.array(r["gauges"])  # the caisson's face gauges are the entries caisson:<face>
     wet = r["exact"] > 0
     rows = []
     for face in ("sea", "front", "back", "floor", "cover"):
-        m = wet & (faces == face)
+        m = wet & (entries == f"caisson:{face}")
         if m.any():
             e = np.abs(r["err"][m])
             rows.append((face, int(m.sum()), float(np.median(e)), float(e.max()),

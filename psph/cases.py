@@ -212,7 +212,8 @@ def run_at_rest(raw, window=0.3, levels=None):
     ``levels``: {gauge-name prefix: still-water level} for gauges whose water is not at the
     scene's SWL (the low side of a plate).
 
-    Returns a dict: ``names, x, z`` of the gauge points, ``p`` (mean over the last
+    Returns a dict: ``names, x, z`` of the gauge points, ``gauges`` the entry (or structure
+    face) each belongs to, ``p`` (mean over the last
     ``window`` fraction of the run), ``exact`` = rho0 g (SWL - z), ``err`` = (p - exact) /
     (rho0 g d), ``umax`` / sqrt(g d) at the end, ``inside`` (fluid particles inside solids),
     ``wall_returns``, ``wall_contacts``, ``mass_drift`` and ``wall_s``.  Serial (one rank).
@@ -243,7 +244,8 @@ def run_at_rest(raw, window=0.3, levels=None):
         swl[[n.startswith(prefix) for n in g.names]] = level
     exact = phys["rho0"] * phys["g"] * np.maximum(swl - g.z, 0.0)
     diag = sim.diagnostics()
-    return {"names": list(g.names), "x": g.x, "z": g.z, "p": p, "exact": exact,
+    return {"names": list(g.names), "gauges": list(g.entries), "x": g.x, "z": g.z, "p": p,
+            "exact": exact,
             "err": (p - exact) / (phys["rho0"] * phys["g"] * d),
             "umax": diag["umax"] / math.sqrt(phys["g"] * d),
             "inside": sim.particles_inside_solids(), "wall_returns": sim.wall_returns,
