@@ -219,8 +219,9 @@ def read_gauge_points(run_dir):
 
 
 def wall_points(cols, points, scene, prefix=None):
-    """(z/d above the bed, dp column) of the pressure points of vertical wall gauges and of
-    point gauges (only the points of the gauge entry ``prefix`` when given), sorted by height.
+    """(z/d above the bed, dp column) of the pressure points of the gauge entries that stand on
+    one vertical line (a wall gauge up a wall, a caisson's vertical face, a point gauge; only
+    the entry ``prefix`` when given), sorted by height.
     ``points``: :func:`read_gauge_points`; heights are the points' positions, not their
     names."""
     bed, d = scene["water"]["bed"], scene["water"]["depth"]
@@ -233,8 +234,8 @@ def wall_points(cols, points, scene, prefix=None):
         if prefix is not None and gauge != prefix:
             continue
         xs = [pt["x"] for _, pt in members]
-        if members[0][1]["type"] == "wall" and max(xs) - min(xs) > 1e-9 * max(1.0, abs(xs[0])):
-            continue  # a row along a floor or a slope: no single height profile
+        if max(xs) - min(xs) > 1e-9 * max(1.0, abs(xs[0])):
+            continue  # a row along a floor, a cover or a slope: not a profile up a wall
         pts += [((pt["z"] - bed) / d, name + ":dp") for name, pt in members]
     return sorted(pts)
 

@@ -47,7 +47,7 @@ class Gauges:
                 if g["velocity"]:
                     self.velocity_index.append(len(self.names))
                 self.names.append(g["name"])
-                self.entries.append(g["name"])
+                self.entries.append(g.get("entry", g["name"]))
                 self.kinds.append("point")
                 qx.append(g["x"])
                 qz.append(g["z"])

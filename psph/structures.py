@@ -143,9 +143,10 @@ def caisson_gauges(c, layout, dx, depth):
     bed = L["z_bed"]
     out = []
 
-    def point(label, x, z, velocity=False):
-        out.append({"type": "point", "name": f"{name}:{label}", "x": float(x), "z": float(z),
-                    "velocity": velocity})
+    def point(face, label, x, z, velocity=False):
+        # "entry": the face (or slot) the point belongs to, recorded in gauge_points.csv
+        out.append({"type": "point", "name": f"{name}:{face}:{label}", "x": float(x),
+                    "z": float(z), "velocity": velocity, "entry": f"{name}:{face}"})
 
     pieces = front_pieces(L)
     sea_parts = [(bed, L["z_floor"])] + pieces + [(L["z_cover"], L["z_top"])]
@@ -155,22 +156,22 @@ def caisson_gauges(c, layout, dx, depth):
             label = _label((z - bed) / depth)
             if label not in seen:  # the joints of base, pieces and cover are one point
                 seen.add(label)
-                point(f"sea:z{label}", L["x_sea"], z)
+                point("sea", f"z{label}", L["x_sea"], z)
     for lo, hi in pieces:
         for z in _points(lo, hi, step):
-            point(f"front:z{_label((z - bed) / depth)}", L["x_front"], z)
+            point("front", f"z{_label((z - bed) / depth)}", L["x_front"], z)
     for z in _points(L["z_floor"], L["z_cover"], step):
-        point(f"back:z{_label((z - bed) / depth)}", L["x_back"], z)
+        point("back", f"z{_label((z - bed) / depth)}", L["x_back"], z)
     width = L["x_back"] - L["x_front"]
     for x in _points(L["x_front"], L["x_back"], step):
         b = _label((x - L["x_front"]) / width)
-        point(f"cover:b{b}", x, L["z_cover"])
-        point(f"floor:b{b}", x, L["z_floor"])
+        point("cover", f"b{b}", x, L["z_cover"])
+        point("floor", f"b{b}", x, L["z_floor"])
     for i, (lo, hi) in enumerate(L["holes"]):
         zc = 0.5 * (lo + hi)
-        point(f"hole{i}:sea", L["x_sea"], zc)
-        point(f"hole{i}:mid", 0.5 * (L["x_sea"] + L["x_front"]), zc, velocity=True)
-        point(f"hole{i}:chamber", L["x_front"], zc)
+        point(f"hole{i}", "sea", L["x_sea"], zc)
+        point(f"hole{i}", "mid", 0.5 * (L["x_sea"] + L["x_front"]), zc, velocity=True)
+        point(f"hole{i}", "chamber", L["x_front"], zc)
     return out
 
 

@@ -74,6 +74,12 @@ def test_caisson_gauges_cover_every_face_and_lie_on_it():
     assert not geometry.inside_any(g.x[mid], g.z[mid], polys).any()
     # the slot middles record the velocity
     assert g.velocity_names == ["caisson:hole0:mid", "caisson:hole1:mid"]
+    # each point's entry in gauge_points.csv is its face (or slot), whatever its name says
+    table = g.point_table()
+    faces = {f"caisson:{f}" for f in ("sea", "front", "back", "cover", "floor", "hole0", "hole1")}
+    assert {r["gauge"] for r in table} == faces
+    for r in table:
+        assert r["name"].startswith(r["gauge"] + ":") and r["type"] == "point"
 
 
 @pytest.mark.parametrize("key, value, fragment", [
