@@ -249,10 +249,10 @@ def report():
     lines.append("")
     # formulations and convergence
     lines += ["## Formulations and resolution", "",
-              "RMS difference (Pa) of the dp profiles (each face at its own instant of largest SWL "
-              "pressure) against the finest HY run of the same caisson, and the maximum seaward "
-              "dp at the SWL point.", "",
-              "| cell | vs | seaward | front chamber | back wall | max dp at SWL, seaward (Pa) | wall s |",
+              "RMS difference (Pa) of the dp profiles (each face at the instant of its own largest "
+              "load) against the finest HY run of the same caisson, and the seaward dp at the "
+              "point nearest the SWL at that instant.", "",
+              "| cell | vs | seaward | front chamber | back wall | seaward dp at SWL (Pa) | wall s |",
               "|---|---|---|---|---|---|---|"]
     for p, finest in (("p1", "p1_HY_d36"), ("p2", "p2_HY_d42")):
         ref = runs.get(finest) or runs.get(f"{p}_HY")

@@ -126,9 +126,10 @@ def caisson_analysis(run_dir, harmonics=HARMONICS):
     Returns a dict with ``scene``, ``t``, ``window`` (at the front wall,
     :func:`analysis_window`) and per caisson (list ``caissons``):
 
-    * ``profiles``: per face (sea, front, back) the point nearest the SWL, the instant of
-      its largest dp in the window, and dp along the face at that instant (the seed paper's
-      Figs. 5-6: each wall at its own instant);
+    * ``profiles``: per face (sea, front, back) the instant of its largest load in the
+      window (dp integrated along the face: the crest on it), dp along the face at that
+      instant (the seed paper's Figs. 5-6, "at the instants of maximum SWL pressure": each
+      wall at its own instant) and the point nearest the SWL (``swl_point``);
     * ``forces``: horizontal force series (N/m, +x = landward) of the front wall
       (seaward face minus chamber face over the perforated height), the back wall (its
       chamber face) and the whole caisson (seaward face minus front chamber face plus back
@@ -169,9 +170,14 @@ def caisson_analysis(run_dir, harmonics=HARMONICS):
                                     "max": float(dp[face][:, sel].max())}
                              for face in dp if len(dp[face])}
         for face in ("sea", "front", "back"):
+            # each face at the instant of its own largest load (dp integrated along it):
+            # the crest on it.  The largest dp at the point nearest the SWL picks the same
+            # instant on a solid face, but where that point is a slot's lip (caisson 1's
+            # slot at the SWL) it peaks with the slot's jet, in the wave's trough.
             f = c["faces"][face]
             k = int(np.argmin(np.abs(f["s"] - L["swl"])))
-            j = np.flatnonzero(sel)[int(np.argmax(dp[face][k][sel]))]
+            load = np.asarray(_integral(f["s"], dp[face], f["parts"]), dtype=np.float64)
+            j = np.flatnonzero(sel)[int(np.argmax(load[sel]))]
             res["profiles"][face] = {"z": f["s"], "dp": dp[face][:, j], "t": float(t[j]),
                                      "swl_point": f["names"][k]}
         sea, front, back = c["faces"]["sea"], c["faces"]["front"], c["faces"]["back"]

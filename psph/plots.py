@@ -164,14 +164,14 @@ def caisson_figures(run_dirs, out):
     """Perforated-caisson figures, one run or several overlaid (docs/validation/perforated.md):
 
     * ``caisson_profiles.png``: dp along the seaward face, the front wall's chamber face and
-      the back wall, each at the instant of its own largest dp at the SWL (the seed paper's
-      Figs. 5-6);
+      the back wall, each at the instant of its own largest load (the crest on it; the seed
+      paper's Figs. 5-6);
     * ``caisson_forces.png``: horizontal force per unit width on the front wall, the back
       wall and the whole caisson;
     * ``caisson_slots.png``: pressure drop across each slot against Bernoulli's
       1/2 rho u|u| from the velocity in the slot;
     * ``caisson_field.png`` (first run, if it has snapshots): the dp field around the caisson
-      at the snapshot nearest the instant of the largest seaward SWL pressure (Fig. 7).
+      at the snapshot nearest the instant of the largest load on the seaward face (Fig. 7).
     """
     from .perforated import caisson_analysis
     results = []
@@ -244,7 +244,7 @@ def caisson_figures(run_dirs, out):
 
 def _field_figure(run_dir, a, out):
     """dp of the particles near the first caisson at the snapshot nearest the instant of
-    the largest seaward SWL pressure."""
+    the largest load on its seaward face (the crest at the front wall; the paper's Fig. 7)."""
     import h5py
     path = run_dir / "run.h5"
     if not path.exists():
@@ -281,7 +281,7 @@ def _field_figure(run_dir, a, out):
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("z (m)")
-    ax.set_title(f"dp at t = {t_snap:.2f} s (largest seaward SWL pressure at {t_hit:.2f} s), "
+    ax.set_title(f"dp at t = {t_snap:.2f} s (largest load on the seaward face at {t_hit:.2f} s), "
                  f"{sc['numerics']['diffusion']}", fontsize=9)
     return _save(fig, out / "caisson_field.png")
 

@@ -215,3 +215,48 @@ def test_lowpass_keeps_the_wave_harmonics_and_removes_spikes():
     spike = y.copy()
     spike[500] += 10.0
     assert np.abs(lowpass(t, spike, 4.5 / T, 6.0 / T) - y).max() < 1.2
+
+
+def test_each_face_s_profile_is_taken_when_the_crest_loads_it_not_when_a_lip_spikes(tmp_path):
+    """Figs. 5-7's instants: a synthetic record of perforated_1_small in which the seaward
+    face carries a standing-wave load dp = rho g a cosh k(z + d)/cosh kd cos w t, and the
+    point nearest the SWL (the lip of the slot at the SWL) also a jet's spike of 5 kPa in a
+    trough.  The seaward profile is taken at the crest (the load's maximum in the window),
+    not at the spike, and its values are the crest's."""
+    from psph.io.output import write_json_atomic
+    from psph.perforated import analysis_window, caisson_analysis, caisson_points
+    _, sc = load("perforated_1_small")
+    c = caisson_points(sc)[0]
+    L = c["layout"]
+    T = sc["wavemaker"]["period"]
+    d = sc["water"]["depth"]
+    k = waves.wavenumber(T, d)
+    t = np.arange(0.0, 4.0, 0.005)
+    sea = c["faces"]["sea"]
+    cols = {}
+    g = Gauges(sc, sc["numerics"]["dx"])
+    for n in g.names:
+        cols[n + ":dp"] = np.zeros_like(t)
+    for n in g.velocity_names:
+        cols[n + ":u"] = np.zeros_like(t)
+    amp = 1000.0 * 9.81 * 0.04 * np.cosh(k * (sea["s"] - L["z_bed"])) / math.cosh(k * d)
+    for n, a in zip(sea["names"], amp):
+        cols[n + ":dp"] = a * np.cos(2 * math.pi * t / T)
+    lip = sea["names"][int(np.argmin(np.abs(sea["s"] - L["swl"])))]
+    w0, w1 = analysis_window(sc, L["x_sea"], L["x_sea"])
+    crest = T * math.ceil(w0 / T)
+    assert w0 <= crest <= w1
+    trough = crest - 0.5 * T
+    assert w0 <= trough
+    cols[lip + ":dp"] = cols[lip + ":dp"] + 5000.0 * np.exp(-((t - trough) / 0.02) ** 2)
+    names = list(cols)
+    rows = ["t," + ",".join(names)]
+    rows += [",".join([repr(float(ti))] + [repr(float(cols[n][i])) for n in names])
+             for i, ti in enumerate(t)]
+    (tmp_path / "gauges.csv").write_text("\n".join(rows) + "\n")
+    write_json_atomic(tmp_path / "summary.json", {"resolved_scene": sc})
+    a = caisson_analysis(tmp_path, harmonics=None)
+    prof = a["caissons"][0]["profiles"]["sea"]
+    assert prof["t"] == pytest.approx(crest, abs=0.006)
+    assert prof["swl_point"] == lip
+    assert np.allclose(prof["dp"], amp, rtol=1e-3)
