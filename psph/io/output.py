@@ -76,16 +76,21 @@ def describe_os_error(path, exc):
     return f"cannot write {path} ({reason})"
 
 
-def write_json_atomic(path, data):
-    """Write JSON through a temporary file and a rename, so a reader never sees half a file."""
+def write_text_atomic(path, text):
+    """Write ``text`` through a temporary file, fsync and a rename, so a reader never sees
+    half a file."""
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
     with open(tmp, "w") as fh:
-        json.dump(data, fh, indent=2, sort_keys=True, default=float)
-        fh.write("\n")
+        fh.write(text)
         fh.flush()
         os.fsync(fh.fileno())
     os.replace(tmp, path)
+
+
+def write_json_atomic(path, data):
+    """Write JSON through a temporary file and a rename, so a reader never sees half a file."""
+    write_text_atomic(path, json.dumps(data, indent=2, sort_keys=True, default=float) + "\n")
 
 
 GAUGE_POINT_FIELDS = ("name", "gauge", "type", "x", "z")
@@ -95,18 +100,13 @@ def write_gauge_points(path, rows):
     """Write the gauges' positions (:meth:`psph.gauges.Gauges.point_table`) as CSV, through a
     temporary file and a rename; x and z at full precision (repr).  An OSError (a full
     disk) becomes an :class:`OutputError`."""
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
+    lines = [",".join(GAUGE_POINT_FIELDS)]
+    lines += [f"{r['name']},{r['gauge']},{r['type']},{float(r['x'])!r},{float(r['z'])!r}"
+              for r in rows]
     try:
-        with open(tmp, "w") as fh:
-            fh.write(",".join(GAUGE_POINT_FIELDS) + "\n")
-            for r in rows:
-                fh.write(f"{r['name']},{r['gauge']},{r['type']},{float(r['x'])!r},{float(r['z'])!r}\n")
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
+        write_text_atomic(path, "\n".join(lines) + "\n")
     except OSError as exc:
-        raise OutputError(describe_os_error(path, exc)) from None
+        raise OutputError(describe_os_error(Path(path), exc)) from None
 
 
 #: where a generated docs page ends and the hand-written text below it begins
