@@ -333,15 +333,13 @@ def _stability_cell(r):
             f"{_fmt(float(r['failure_t']) * math.sqrt(9.81 / 0.3))})")
 
 
-def stability_section(rows):
+def _stability_grid(rows, cell_text):
+    """One CFL x delta table per alpha, each cell ``cell_text(row)``; the defaults (CFL 1,
+    delta 0.1, alpha 0.01) marked *."""
     cfls = list(dict.fromkeys(r["numerics.cfl"] for r in rows))
     deltas = list(dict.fromkeys(r["numerics.delta"] for r in rows))
     alphas = list(dict.fromkeys(r["numerics.alpha"] for r in rows))
-    lines = ["## Stability map: the dam break (dam_break at H/20, MO)", "",
-             "Each cell: stable (the run reached t* = 7) with its band fraction (docs/sweeps.md, "
-             "band: share of the experiment's samples in t* in [2, 7] inside the 2.5-97.5 % "
-             "band, mean of sensors 2-4) and wall returns, or failed with its cause and t*. "
-             "The defaults (CFL 1, delta 0.1, alpha 0.01) are marked *.", ""]
+    lines = []
     for a in alphas:
         lines += [f"alpha = {a:g}:", "", "| CFL \\ delta | " + " | ".join(f"{d:g}" for d in deltas)
                   + " |", "|---" * (1 + len(deltas)) + "|"]
@@ -351,44 +349,39 @@ def stability_section(rows):
                 r = next(r for r in rows if r["numerics.cfl"] == c and r["numerics.delta"] == d
                          and r["numerics.alpha"] == a)
                 star = "*" if (c, d, a) == (1.0, 0.1, 0.01) else ""
-                cells.append(star + _stability_cell(r))
+                cells.append(star + cell_text(r))
             lines.append(f"| {c:g} | " + " | ".join(cells) + " |")
         lines.append("")
     stable = sum(str(r["status"]) == "completed" for r in rows)
-    lines += [f"{stable} of {len(rows)} cells stable.", "", "![stability](sweeps_stability.png)", ""]
-    return lines
+    return lines + [f"{stable} of {len(rows)} cells stable.", ""]
+
+
+def stability_section(rows):
+    lines = ["## Stability map: the dam break (dam_break at H/20, MO)", "",
+             "Each cell: stable (the run reached t* = 7) with its band fraction (docs/sweeps.md, "
+             "band: share of the experiment's samples in t* in [2, 7] inside the 2.5-97.5 % "
+             "band, mean of sensors 2-4) and wall returns, or failed with its cause and t*. "
+             "The defaults (CFL 1, delta 0.1, alpha 0.01) are marked *.", ""]
+    return lines + _stability_grid(rows, _stability_cell) + ["![stability](sweeps_stability.png)", ""]
+
+
+def _breakwater_stability_cell(r):
+    """A breakwater cell: stable with m0hf/m0 and its wall returns, or failed with its cause
+    and time."""
+    if str(r["status"]) == "completed":
+        return f"stable, m0hf {_fmt(r['m0hf'], 2)}, {int(float(r['wall_returns']))} returns"
+    return f"**failed** ({r['failure_cause']}, t = {_fmt(r['failure_t'])} s)"
 
 
 def stability_breakwater_section(rows):
-    cfls = list(dict.fromkeys(r["numerics.cfl"] for r in rows))
-    deltas = list(dict.fromkeys(r["numerics.delta"] for r in rows))
-    alphas = list(dict.fromkeys(r["numerics.alpha"] for r in rows))
     lines = ["## Stability map: the paper's breakwater (vertical_breakwater, H = 0.1 m, HY)", "",
              "Each cell: stable (the run reached t_end = 9.5 s) with m0hf/m0 of dp at the two "
              "submerged wall gauges over the last six periods (docs/sweeps.md, m0hf) and its "
              "wall returns, or failed with its cause and time. The scene's wall contact "
              "(kappa = 0.3) is on in every cell; the defaults (CFL 1, delta 0.1, alpha 0.01) "
              "are marked *.", ""]
-    for a in alphas:
-        lines += [f"alpha = {a:g}:", "", "| CFL \\ delta | " + " | ".join(f"{d:g}" for d in deltas)
-                  + " |", "|---" * (1 + len(deltas)) + "|"]
-        for c in cfls:
-            cells = []
-            for d in deltas:
-                r = next(r for r in rows if r["numerics.cfl"] == c and r["numerics.delta"] == d
-                         and r["numerics.alpha"] == a)
-                star = "*" if (c, d, a) == (1.0, 0.1, 0.01) else ""
-                if str(r["status"]) == "completed":
-                    cells.append(f"{star}stable, m0hf {_fmt(r['m0hf'], 2)}, "
-                                 f"{int(float(r['wall_returns']))} returns")
-                else:
-                    cells.append(f"{star}**failed** ({r['failure_cause']}, t = "
-                                 f"{_fmt(r['failure_t'])} s)")
-            lines.append(f"| {c:g} | " + " | ".join(cells) + " |")
-        lines.append("")
-    stable = sum(str(r["status"]) == "completed" for r in rows)
-    return lines + [f"{stable} of {len(rows)} cells stable.", "",
-                    "![stability, breakwater](sweeps_stability_breakwater.png)", ""]
+    return (lines + _stability_grid(rows, _breakwater_stability_cell)
+            + ["![stability, breakwater](sweeps_stability_breakwater.png)", ""])
 
 
 def stability_xsph_section(rows):
