@@ -61,8 +61,7 @@ def caisson_points(scene):
                  "cover": [(L["x_front"], L["x_back"])], "floor": [(L["x_front"], L["x_back"])]}
         faces = {}
         for face, parts in spans.items():
-            prefix = f"{c['name']}:{face}:"
-            names = [n for n in g.names if n.startswith(prefix)]
+            names = [n for n, entry in zip(g.names, g.entries) if entry == f"{c['name']}:{face}"]
             axis = 1 if face in ("sea", "front", "back") else 0
             sv = np.array([pos[n][axis] for n in names])
             order = np.argsort(sv, kind="stable")
