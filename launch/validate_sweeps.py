@@ -10,6 +10,10 @@
     python launch/validate_sweeps.py --run stability # 27 cells, about 8 min on 2 cores
     python launch/validate_sweeps.py --run stability_xsph  # 8 cells, about 3 min
     python launch/validate_sweeps.py --run stability_breakwater  # 18 cells, about 30 min
+    python launch/validate_sweeps.py --run fig8_p1_reference --jobs 1  # 1 cell (2 threads)
+    python launch/validate_sweeps.py --run fig8_p1   # 15 cells (caisson 1, small scene)
+    python launch/validate_sweeps.py --run fig8_p2_reference --jobs 1
+    python launch/validate_sweeps.py --run fig8_p2   # 15 cells (caisson 2, small scene)
     python launch/validate_sweeps.py                 # writes docs/validation/sweeps.md
 
 The sweeps are ``psph sweep`` runs (psph.sweep.run_sweep) under runs/validation/sweeps/;
@@ -41,6 +45,33 @@ BREAKWATER_DX = "numerics.dx=" + ",".join(f"{2.0 / n:.15g}" for n in (74, 111, 1
 BREAKWATER_SETS = ["output.particles=false", "output.checkpoint_wall_s=120",
                    "output.progress_s=600"]
 BREAKWATER_GAUGES = ["wall:front:z0.79", "wall:front:z0.93"]
+
+#: Fig. 8 on the caissons: the small CI scenes at their dx (d/30 and d/36), against HY at d/45
+CAISSON_REFERENCE_DX = 0.4 / 45
+
+
+def _caisson_sweeps(scene_name):
+    """The reference cell and the delta x formulation grid of Fig. 8 on one small caisson
+    scene: e_RMS over the caisson's face gauges at or below the SWL, in its loading window.
+    The reference places its gauges at the cells' spacing, so both runs have the same points."""
+    from psph import perforated
+    from psph.scene import load
+    _, scene = load(scene_name)
+    gauges = perforated.submerged_face_gauges(scene)
+    tag = scene_name.replace("perforated_", "p").replace("_small", "")
+    spacing = f"structure.0.gauge_spacing={scene['numerics']['dx']!r}"
+    return {
+        f"fig8_{tag}_reference": dict(scene=scene_name,
+                                      vary=[f"numerics.dx={CAISSON_REFERENCE_DX!r}"],
+                                      sets=BREAKWATER_SETS + [spacing], metrics=["m0hf"],
+                                      gauges=gauges),
+        f"fig8_{tag}": dict(scene=scene_name,
+                            vary=["numerics.delta=0.02,0.05,0.1,0.15,0.2",
+                                  "numerics.diffusion=MO,AN,HY"],
+                            sets=BREAKWATER_SETS, metrics=["erms", "m0hf"], gauges=gauges,
+                            window=perforated.loading_window(scene),
+                            reference=RUNS / f"fig8_{tag}_reference" / "cell_000"),
+    }
 
 SWEEPS = {
     # the paper's Fig. 8: e_RMS of dp against delta for MO, AN and HY, against second-order
@@ -114,6 +145,7 @@ SWEEPS = {
                                  "numerics.xsph=0,0.5"],
                            sets=DAM_BREAK_SETS, metrics=["band"]),
 }
+SWEEPS |= _caisson_sweeps("perforated_1_small") | _caisson_sweeps("perforated_2_small")
 
 
 def run(name, jobs):
@@ -121,7 +153,7 @@ def run(name, jobs):
     return sweep.run_sweep(spec["scene"], sweep.parse_vary(spec["vary"]), RUNS / name,
                            sets=spec["sets"], metrics=spec["metrics"],
                            gauges=spec.get("gauges", ()), reference=spec.get("reference"),
-                           jobs=jobs)
+                           window=spec.get("window"), jobs=jobs)
 
 
 def _fmt(v, digits=3):
@@ -204,6 +236,56 @@ def fig8_large_section(rows):
               + f" ({', '.join(f'{f} {n}' for f, n in wins.items())} of {len(best)}).", "",
               "![fig8, paper's wave](sweeps_fig8_large.png)", ""]
     return lines
+
+
+def _caisson_fig8_section(name):
+    """Fig. 8 on one small caisson: e_RMS per delta and formulation against the reference."""
+    spec = SWEEPS[name]
+    ref = sweep.read_csv(RUNS / f"{name}_reference" / "sweep.csv")[0]
+
+    def section(rows):
+        deltas = list(dict.fromkeys(r["numerics.delta"] for r in rows))
+        forms = list(dict.fromkeys(r["numerics.diffusion"] for r in rows))
+        t0, t1 = spec["window"]
+        lines = [f"## Fig. 8 on a perforated caisson: e_RMS against delta ({spec['scene']})", "",
+                 f"e_RMS (Pa) of dp over the caisson's {len(spec['gauges'])} face gauges at or "
+                 "below the SWL (the seaward face from the bed up, the front wall's chamber "
+                 "face, the back wall's chamber face; every dx) against HY at delta 0.1 and "
+                 f"d/{0.4 / CAISSON_REFERENCE_DX:.0f} (`--run {name}_reference`, its gauges "
+                 f"at the cells' points; {ref['status']}, {_fmt(ref['wall_s'])} s on one "
+                 f"process with two threads, {_fmt(ref['wall_returns'])} wall returns), over "
+                 f"t = {t0:.2f}-{t1:g} s: from the wave front's arrival at the caisson (x / c_g) "
+                 "to the end of the run, the build-up of the wave train included (the short "
+                 "CI scene ends before a periodic window; docs/sweeps.md, erms). A "
+                 "convergence error, not an error against the laboratory (the experiments "
+                 "are not public). In brackets: m0hf/m0 (eq. 19), the largest over the gauges, "
+                 "and the run's wall returns. Wall time of each cell on one core, two at a "
+                 "time.", "",
+                 "| delta | " + " | ".join(forms) + " | "
+                 + " | ".join(f"{f} wall s" for f in forms) + " |",
+                 "|---" * (1 + 2 * len(forms)) + "|"]
+        best = {}
+        for d in deltas:
+            cells = {r["numerics.diffusion"]: r for r in rows if r["numerics.delta"] == d}
+            vals = [f"{_fmt(cells[f]['erms'])} ({_fmt(cells[f]['m0hf'], 2)}, "
+                    f"{_fmt(cells[f]['wall_returns'])})"
+                    if str(cells[f]["status"]) == "completed" else
+                    f"**failed** ({cells[f]['failure_cause']}, t = "
+                    f"{_fmt(cells[f]['failure_t'])} s)" for f in forms]
+            lines.append(f"| {d:g} | " + " | ".join(vals) + " | "
+                         + " | ".join(_fmt(cells[f]["wall_s"]) for f in forms) + " |")
+            done = {f: float(cells[f]["erms"]) for f in forms
+                    if str(cells[f]["status"]) == "completed"}
+            if done:
+                best[d] = min(done, key=done.get)
+        wins = {f: sum(1 for v in best.values() if v == f) for f in forms}
+        lines += ["", "Lowest e_RMS per delta: "
+                  + ", ".join(f"{d:g}: {f}" for d, f in best.items())
+                  + f" ({', '.join(f'{f} {n}' for f, n in wins.items())} of {len(best)}).", "",
+                  f"![{name}](sweeps_{name}.png)", ""]
+        return lines
+
+    return section
 
 
 def _front(rows):
@@ -421,20 +503,24 @@ def report():
            "(`--run NAME`) under runs/validation/sweeps/; a section whose runs are not on "
            "this machine is carried over as it stood. Metric formulas: "
            "[../sweeps.md](../sweeps.md).", ""]
-    for name, section in (("fig8", fig8_section), ("fig8_large", fig8_large_section),
-                          ("pareto", pareto_section),
-                          ("pareto_wendland", pareto_wendland_section),
-                          ("pareto_breakwater", pareto_breakwater_section),
-                          ("pareto_breakwater_wendland", pareto_breakwater_wendland_section),
-                          ("stability", stability_section),
-                          ("stability_xsph", stability_xsph_section),
-                          ("stability_breakwater", stability_breakwater_section)):
+    sections = (("fig8", fig8_section), ("fig8_large", fig8_large_section),
+                ("fig8_p1", _caisson_fig8_section), ("fig8_p2", _caisson_fig8_section),
+                ("pareto", pareto_section),
+                ("pareto_wendland", pareto_wendland_section),
+                ("pareto_breakwater", pareto_breakwater_section),
+                ("pareto_breakwater_wendland", pareto_breakwater_wendland_section),
+                ("stability", stability_section),
+                ("stability_xsph", stability_xsph_section),
+                ("stability_breakwater", stability_breakwater_section))
+    for name, section in sections:
         out.append(f"<!-- sweep: {name} -->")
         csv_path = RUNS / name / "sweep.csv"
         if not csv_path.exists():
             out += before.get(name, [f"## {name}", "", "not run yet", ""])
             continue
         rows = sweep.read_csv(csv_path)
+        if section is _caisson_fig8_section:
+            section = _caisson_fig8_section(name)
         res = section(rows)
         out += res[0] if isinstance(res, tuple) else res
         if (RUNS / name / "sweep.png").exists():

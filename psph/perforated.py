@@ -77,6 +77,34 @@ def caisson_points(scene):
     return out
 
 
+def submerged_face_gauges(scene, faces=("sea", "front", "back")):
+    """The names of the caissons' face gauges at or below the SWL on ``faces``, in the order
+    of :func:`caisson_points` (each face from the bottom up): the points whose e_RMS the
+    sweeps' Fig. 8 on the caissons compares (docs/sweeps.md, erms)."""
+    swl = scene["water"]["bed"] + scene["water"]["depth"]
+    tol = 1e-9 + 1e-6 * scene["water"]["depth"]
+    names = []
+    for c in caisson_points(scene):
+        for face in faces:
+            f = c["faces"][face]
+            names += [n for n, s in zip(f["names"], f["s"]) if s <= swl + tol]
+    return names
+
+
+def loading_window(scene):
+    """The window (t0, t_end) in which the waves load the caissons of a regular-wave run:
+    from the arrival of the wave front at the nearest caisson's seaward face, x / c_g with
+    c_g the wave's group velocity and the piston at rest at x = 0, to the end of the run.
+
+    Unlike :func:`analysis_window` it keeps the build-up of the wave train: it is the window
+    of comparisons between runs of the same scene (which share the transient), for the
+    short scenes whose record ends before a clean periodic window begins."""
+    wm = scene["wavemaker"]
+    cg = waves.group_velocity(wm["period"], scene["water"]["depth"], scene["physics"]["g"])
+    x = min(c["x"] for c in scene["structure"])
+    return x / cg, scene["time"]["t_end"]
+
+
 def analysis_window(scene, x_probe, x_reflector):
     """The clean window (t0, t1) at ``x_probe`` of a regular-wave run in a flume whose
     piston rests at x = 0 and whose structure faces the waves at ``x_reflector``.

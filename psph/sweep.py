@@ -9,6 +9,7 @@ a cell with a checkpoint continues from it, any other cell starts again.  Metric
 docs/sweeps.md.
 """
 import csv
+import io
 import itertools
 import json
 import math
@@ -21,7 +22,7 @@ import numpy as np
 
 from . import analysis
 from . import scene as scenes
-from .io.output import write_json_atomic
+from .io.output import write_json_atomic, write_text_atomic
 from .scene import SceneError
 
 #: columns of sweep.csv after the varied keys
@@ -466,17 +467,16 @@ def run_sweep(scene_name, varies, out, sets=(), metrics=None, reference=None, ga
 
 
 def write_csv(path, rows):
-    """sweep.csv through a temporary file and a rename."""
+    """sweep.csv, atomically (:func:`psph.io.output.write_text_atomic`)."""
     keys = list(rows[0])
     for r in rows[1:]:
         keys += [k for k in r if k not in keys]
-    tmp = Path(str(path) + ".tmp")
-    with open(tmp, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=keys)
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: r.get(k, "") for k in keys})
-    os.replace(tmp, path)
+    text = io.StringIO(newline="")
+    w = csv.DictWriter(text, fieldnames=keys)
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: r.get(k, "") for k in keys})
+    write_text_atomic(path, text.getvalue())
 
 
 def read_csv(path):

@@ -82,6 +82,34 @@ def test_caisson_gauges_cover_every_face_and_lie_on_it():
         assert r["name"].startswith(r["gauge"] + ":") and r["type"] == "point"
 
 
+def test_fig8_gauges_are_the_submerged_face_points_and_a_coarser_spacing_keeps_their_names():
+    from psph import perforated
+    _, scene = load("perforated_1_small")
+    names = perforated.submerged_face_gauges(scene)
+    g = Gauges(scene, scene["numerics"]["dx"])
+    pos = dict(zip(g.names, zip(g.x, g.z)))
+    L = structures.caisson_layout(scene["structure"][0], 0.0, 0.4)
+    faces = {n.split(":")[1] for n in names}
+    assert faces == {"sea", "front", "back"}
+    assert all(pos[n][1] <= L["swl"] + 1e-9 for n in names)
+    # every point of those faces at or below the SWL is in, none above it
+    below = [n for n, e in zip(g.names, g.entries)
+             if e in ("caisson:sea", "caisson:front", "caisson:back") and pos[n][1] <= 0.4 + 1e-9]
+    assert sorted(below) == sorted(names)
+    # a finer run with the cells' gauge spacing has the same points under the same names
+    _, fine = load("perforated_1_small", [f"numerics.dx={0.4 / 45!r}",
+                                          f"structure.0.gauge_spacing={scene['numerics']['dx']!r}"])
+    gf = Gauges(fine, fine["numerics"]["dx"])
+    posf = dict(zip(gf.names, zip(gf.x, gf.z)))
+    assert perforated.submerged_face_gauges(fine) == names
+    assert max(abs(posf[n][1] - pos[n][1]) for n in names) < 1e-12
+    # the loading window starts when the front, at the group velocity, reaches the caisson
+    t0, t1 = perforated.loading_window(scene)
+    cg = waves.group_velocity(1.2, 0.4, scene["physics"]["g"])
+    assert t1 == scene["time"]["t_end"] and math.isclose(t0, 1.5 / cg)
+    assert 0.6 < cg < 1.5
+
+
 @pytest.mark.parametrize("key, value, fragment", [
     ("chamber_depth", 0.5, "chamber floor must lie above the bed"),
     ("hole_centres", [0.0], "expected 2 values"),

@@ -20,7 +20,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from .output import OutputError, describe_os_error
+from .output import OutputError, describe_os_error, write_text_atomic
 
 #: Version of the run.h5 / checkpoint.h5 layout (an attribute of both files).
 LAYOUT_VERSION = 1
@@ -419,13 +419,7 @@ def write_xdmf(path, h5_name, snapshots, topology_n=None):
             ]
         lines.append("      </Grid>")
     lines += ["    </Grid>", "  </Domain>", "</Xdmf>", ""]
-    tmp = Path(str(path) + ".tmp")
-    try:
-        tmp.write_text("\n".join(lines))
-        os.replace(tmp, path)
-    except OSError:
-        tmp.unlink(missing_ok=True)
-        raise
+    write_text_atomic(path, "\n".join(lines))
 
 
 def _vertices_item(h5_name, n, topology_n):
