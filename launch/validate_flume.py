@@ -55,11 +55,6 @@ def run(order, dx, out, gain=None, scene="wave_flume", extra=()):
     return time.perf_counter() - t0
 
 
-def analyse(out, periods=3, T=T):
-    """The wave along the flume over the last periods (psph.analysis.wave_gauge_harmonics)."""
-    return wave_gauge_harmonics(out, T, periods)
-
-
 def split(rows, k_free, x_max):
     """Bound and free second harmonic over the gauges at x <= x_max (psph.analysis)."""
     use = [r for r in rows if r["x"] <= x_max + 1e-9]
@@ -120,7 +115,7 @@ def beating(args):
         label, style = STROKES[n][2:]
         summary = json.loads((runs / n / "summary.json").read_text())
         t_end = summary["t_end"]
-        rows = analyse(runs / n, T=Tb)
+        rows = wave_gauge_harmonics(runs / n, Tb, 3)
         # the free wave starts with the ramp (one period) and travels at its group velocity
         x_max = min(rows[-1]["x"], waves.group_velocity(Tb / 2, Db) * (t_end - 3 * Tb - Tb / 2))
         sp = split(rows, k2, x_max)
@@ -193,7 +188,7 @@ def calibrated(run_dir, wall_s=None):
     counts; writes flume_gain.json."""
     run_dir = Path(run_dir)
     summary = json.loads((run_dir / "summary.json").read_text())
-    rows = analyse(run_dir)
+    rows = wave_gauge_harmonics(run_dir, T, 3)
     L = waves.wavelength(T, D)
     at3 = min(rows, key=lambda r: abs(r["x"] - 3 * L))
     band = [r["H"] for r in rows if 1.0 <= r["x"] <= 3.0 + 1e-9]
@@ -264,7 +259,7 @@ def main():
     res["window"] = [t_end - 3 * T, t_end]
     for stroke in cases:
         name = DEEP_DIRS[stroke]
-        rows = analyse(runs / name)
+        rows = wave_gauge_harmonics(runs / name, T, 3)
         at3 = min(rows, key=lambda r: abs(r["x"] - 3 * L))
         near = [r for r in rows if r["x"] <= 1.8]
         a2 = np.array([r["a2"] for r in near])
