@@ -70,6 +70,7 @@ def _caisson_sweeps(scene_name):
                                   "numerics.diffusion=MO,AN,HY"],
                             sets=BREAKWATER_SETS, metrics=["erms", "m0hf"], gauges=gauges,
                             window=perforated.loading_window(scene),
+                            lowpass=perforated.HARMONICS,
                             reference=RUNS / f"fig8_{tag}_reference" / "cell_000"),
     }
 
@@ -153,7 +154,8 @@ def run(name, jobs):
     return sweep.run_sweep(spec["scene"], sweep.parse_vary(spec["vary"]), RUNS / name,
                            sets=spec["sets"], metrics=spec["metrics"],
                            gauges=spec.get("gauges", ()), reference=spec.get("reference"),
-                           window=spec.get("window"), jobs=jobs)
+                           window=spec.get("window"), lowpass=spec.get("lowpass", 0),
+                           jobs=jobs)
 
 
 def _fmt(v, digits=3):
@@ -248,7 +250,9 @@ def _caisson_fig8_section(name):
         forms = list(dict.fromkeys(r["numerics.diffusion"] for r in rows))
         t0, t1 = spec["window"]
         lines = [f"## Fig. 8 on a perforated caisson: e_RMS against delta ({spec['scene']})", "",
-                 f"e_RMS (Pa) of dp over the caisson's {len(spec['gauges'])} face gauges at or "
+                 f"e_RMS (Pa) of dp low-passed to the wave's first {spec['lowpass']} harmonics "
+                 "(both runs; the caisson analysis's filter, docs/validation/perforated.md) "
+                 f"over the caisson's {len(spec['gauges'])} face gauges at or "
                  "below the SWL (the seaward face from the bed up, the front wall's chamber "
                  "face, the back wall's chamber face; every dx) against HY at delta 0.1 and "
                  f"d/{0.4 / CAISSON_REFERENCE_DX:.0f} (`--run {name}_reference`, its gauges "
@@ -258,9 +262,9 @@ def _caisson_fig8_section(name):
                  "to the end of the run, the build-up of the wave train included (the short "
                  "CI scene ends before a periodic window; docs/sweeps.md, erms). A "
                  "convergence error, not an error against the laboratory (the experiments "
-                 "are not public). In brackets: m0hf/m0 (eq. 19), the largest over the gauges, "
-                 "and the run's wall returns. Wall time of each cell on one core, two at a "
-                 "time.", "",
+                 "are not public). In brackets: m0hf/m0 (eq. 19) of the raw dp, the largest "
+                 "over the gauges, and the run's wall returns. Wall time of each cell on one "
+                 "core, two at a time.", "",
                  "| delta | " + " | ".join(forms) + " | "
                  + " | ".join(f"{f} wall s" for f in forms) + " |",
                  "|---" * (1 + 2 * len(forms)) + "|"]

@@ -437,6 +437,14 @@ def lowpass(t, y, f_cut, f_stop=None):
     return np.fft.irfft(spec, n=2 * n, axis=-1)[..., :n]
 
 
+def lowpass_harmonics(t, y, period, harmonics):
+    """y low-passed to the first ``harmonics`` harmonics of a wave of ``period`` (s):
+    :func:`lowpass` passing f <= (N + 1/2)/T and stopping f >= (N + 2)/T, N = ``harmonics``.
+    The filter of the caisson analysis (docs/validation/perforated.md) and of the sweeps'
+    ``--lowpass`` (docs/sweeps.md, erms)."""
+    return lowpass(t, y, (harmonics + 0.5) / period, (harmonics + 2.0) / period)
+
+
 #: the Lobovsky et al. (2014) sensors with experimental bands: gauge name -> data file
 LOBOVSKY_SENSORS = {"sensor2": "sensor2_z15mm.csv", "sensor3": "sensor3_z30mm.csv",
                     "sensor4": "sensor4_z80mm.csv"}

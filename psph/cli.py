@@ -86,7 +86,7 @@ def cmd_sweep(args):
     out = args.out or str(Path("runs") / "sweeps" / Path(args.scene).stem)
     rows = run_sweep(args.scene, parse_vary(args.vary or []), out, sets=args.set or [],
                      metrics=metrics, reference=args.reference, gauges=gauges, window=window,
-                     jobs=args.jobs)
+                     jobs=args.jobs, lowpass=args.lowpass)
     if rows is not None and (Path(out) / "sweep.csv").exists():
         done = read_csv(Path(out) / "sweep.csv")
         failed = sum(str(r["status"]).startswith("failed") for r in done)
@@ -140,6 +140,9 @@ def build_parser():
     w.add_argument("--gauges", metavar="NAMES", help="comma-separated gauge names of the metrics "
                    "(default: every dp gauge)")
     w.add_argument("--window", metavar="T0,T1", help="analysis window of the metrics (s)")
+    w.add_argument("--lowpass", type=int, default=0, metavar="N",
+                   help="erms against --reference on dp low-passed to the wave's first N "
+                        "harmonics (default 0: raw)")
     w.add_argument("--jobs", type=int, default=1,
                    help="cells run at once as one-rank subprocesses (default 1: one after "
                         "another, each on the sweep's ranks)")

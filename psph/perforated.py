@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from . import structures, waves
-from .analysis import lowpass, read_gauge_points, read_gauges
+from .analysis import lowpass_harmonics, read_gauge_points, read_gauges
 from .gauges import Gauges
 from .scene import as_raw
 
@@ -175,8 +175,7 @@ def caisson_analysis(run_dir, harmonics=HARMONICS):
     T = scene["wavemaker"]["period"]
     if harmonics:
         names = list(raw_cols)
-        filtered = lowpass(t, np.array([raw_cols[n] for n in names]), (harmonics + 0.5) / T,
-                           (harmonics + 2.0) / T)
+        filtered = lowpass_harmonics(t, np.array([raw_cols[n] for n in names]), T, harmonics)
         cols = dict(zip(names, filtered))
     else:
         cols = raw_cols
@@ -259,8 +258,8 @@ def wall_analysis_flat(run_dir, prefix="wall", harmonics=HARMONICS):
     if harmonics:
         T = scene["wavemaker"]["period"]
         names = list(cols)
-        cols = dict(zip(names, lowpass(t, np.array([cols[n] for n in names]),
-                                       (harmonics + 0.5) / T, (harmonics + 2.0) / T)))
+        cols = dict(zip(names, lowpass_harmonics(t, np.array([cols[n] for n in names]), T,
+                                                 harmonics)))
     points = read_gauge_points(run_dir)
     names = [n for n, pt in points.items() if pt["gauge"] == prefix and pt["type"] == "wall"]
     z = np.array([points[n]["z"] for n in names])

@@ -102,18 +102,31 @@ def _dp_columns(cols, gauges):
     return names
 
 
-def erms_reference(run_dir, ref_dir, gauges=(), window=None):
+def erms_reference(run_dir, ref_dir, gauges=(), window=None, lowpass=0):
     """e_RMS of dp against another run: sqrt of the mean over the gauges and the samples in
     the window of (dp - dp_ref)^2, dp_ref interpolated linearly to the run's sample times
-    (Pa).  Only the gauges both runs have and the times both cover count."""
+    (Pa).  Only the gauges both runs have and the times both cover count.  ``lowpass = N``
+    compares both records low-passed to the wave's first N harmonics
+    (:func:`psph.analysis.lowpass_harmonics`, each over its whole record) instead of raw."""
     t, cols = analysis.read_gauges(Path(run_dir) / "gauges.csv")
     tr, ref = analysis.read_gauges(Path(ref_dir) / "gauges.csv")
     names = [n for n in _dp_columns(cols, gauges) if n + ":dp" in ref]
     sel = _window(t, window) & (t >= tr[0]) & (t <= tr[-1])
     if not names or not sel.any():
         return float("nan")
-    err = [cols[n + ":dp"][sel] - np.interp(t[sel], tr, ref[n + ":dp"]) for n in names]
+    run = np.array([cols[n + ":dp"] for n in names])
+    other = np.array([ref[n + ":dp"] for n in names])
+    if lowpass:
+        period = _wave_period(run_dir)
+        run = analysis.lowpass_harmonics(t, run, period, lowpass)
+        other = analysis.lowpass_harmonics(tr, other, period, lowpass)
+    err = [a[sel] - np.interp(t[sel], tr, b) for a, b in zip(run, other)]
     return float(np.sqrt(np.mean(np.square(err))))
+
+
+def _wave_period(run_dir):
+    scene = json.loads((Path(run_dir) / "summary.json").read_text())["resolved_scene"]
+    return scene["wavemaker"]["period"]
 
 
 def erms_standing_theory(run_dir, gauges=(), window=None):
@@ -268,8 +281,9 @@ def band_metrics(run_dir, window=None):
             "band_rms": float(np.mean([v[1] for v in out.values()]))}
 
 
-def cell_metrics(run_dir, metrics, reference=None, gauges=(), window=None):
-    """The requested metrics of one finished cell (NaN where a metric does not apply)."""
+def cell_metrics(run_dir, metrics, reference=None, gauges=(), window=None, lowpass=0):
+    """The requested metrics of one finished cell (NaN where a metric does not apply);
+    ``lowpass``: erms against a reference on records low-passed to that many harmonics."""
     out = {}
     run_dir = Path(run_dir)
     ok = (run_dir / "gauges.csv").exists() and (run_dir / "summary.json").exists()
@@ -285,7 +299,7 @@ def cell_metrics(run_dir, metrics, reference=None, gauges=(), window=None):
             if not ok:
                 out["erms"] = float("nan")
             elif reference:
-                out["erms"] = erms_reference(run_dir, reference, gauges, window)
+                out["erms"] = erms_reference(run_dir, reference, gauges, window, lowpass)
             else:
                 out["erms"] = erms_standing_theory(run_dir, gauges, window)
         elif m == "harmonic":
@@ -380,7 +394,7 @@ def summary_row(cell_dir, index, cell):
 
 
 def run_sweep(scene_name, varies, out, sets=(), metrics=None, reference=None, gauges=(),
-              window=None, jobs=1, comm=None):
+              window=None, jobs=1, comm=None, lowpass=0):
     """Run (or resume) a sweep; returns the rows of sweep.csv.  Collective over ``comm``
     when ``jobs == 1`` (every cell runs on all its ranks); ``jobs > 1`` runs that many cells
     at once as one-rank subprocesses (a one-rank sweep only)."""
@@ -401,11 +415,19 @@ def run_sweep(scene_name, varies, out, sets=(), metrics=None, reference=None, ga
         raise SceneError(f"--metric {bad[0]!r}: allowed metrics are {', '.join(METRICS)}")
     if reference is not None and not (Path(reference) / "gauges.csv").exists():
         raise SceneError(f"--reference {reference}: no gauges.csv there")
+    if lowpass and not (reference and "erms" in metrics):
+        raise SceneError(f"--lowpass {lowpass}: it filters erms against a --reference; "
+                         f"give both")
+    if lowpass and (not isinstance(lowpass, int) or lowpass < 1 or
+                    scenes_of[0]["wavemaker"]["type"] != "piston"):
+        raise SceneError(f"--lowpass {lowpass!r}: expected a whole number of harmonics >= 1 "
+                         f"of a piston scene's wave period")
     if jobs > 1 and comm.Get_size() > 1:
         raise SceneError("--jobs > 1 runs one-rank cells side by side; start the sweep on one rank")
     definition = {"scene": scene_name, "vary": [[k, v] for k, v in varies], "set": list(sets),
                   "metrics": list(metrics), "reference": str(reference) if reference else None,
-                  "gauges": list(gauges), "window": list(window) if window else None}
+                  "gauges": list(gauges), "window": list(window) if window else None,
+                  "lowpass": lowpass}
     if rank == 0:
         out.mkdir(parents=True, exist_ok=True)
         old = out / "sweep.json"
@@ -455,7 +477,7 @@ def run_sweep(scene_name, varies, out, sets=(), metrics=None, reference=None, ga
         for i, cell in enumerate(cells):
             cell_dir = out / f"cell_{i:03d}"
             row = summary_row(cell_dir, i, cell)
-            row |= cell_metrics(cell_dir, metrics, reference, gauges, window)
+            row |= cell_metrics(cell_dir, metrics, reference, gauges, window, lowpass)
             rows.append(row)
         write_csv(out / "sweep.csv", rows)
         try:

@@ -101,6 +101,31 @@ def test_erms_against_a_reference_and_against_theory(tmp_path):
     assert sweep.erms_standing_theory(tmp_path / "theory", window=(1.0, 4.0)) < 1e-3 * peak
 
 
+def test_erms_lowpass_compares_the_wave_harmonics_only(tmp_path):
+    """With --lowpass 4 a record that is the reference plus noise at 12 f_p (past the
+    filter's stop at 6 f_p) scores the noise-free difference, 0 here, away from the record's
+    ends; raw, it scores the noise's RMS.  A wave harmonic inside the pass band counts."""
+    _, sc = S.load("vertical_breakwater_small")
+    T = sc["wavemaker"]["period"]
+    t = np.arange(0.0, 8 * T, 0.01)
+    wave = 300.0 * np.sin(2 * np.pi * t / T) + 40.0 * np.sin(4 * np.pi * t / T)
+    noise = 200.0 * np.sin(2 * np.pi * 12 * t / T + 0.3)
+    _write_run(tmp_path / "ref", sc, t, {"a:dp": wave})
+    _write_run(tmp_path / "noisy", sc, t, {"a:dp": wave + noise})
+    _write_run(tmp_path / "third", sc, t, {"a:dp": wave + 50.0 * np.sin(6 * np.pi * t / T)})
+    window = (2 * T, 6 * T)
+    raw = sweep.erms_reference(tmp_path / "noisy", tmp_path / "ref", window=window)
+    assert raw == pytest.approx(200.0 / math.sqrt(2), rel=0.02)
+    assert sweep.erms_reference(tmp_path / "noisy", tmp_path / "ref", window=window,
+                                lowpass=4) < 1e-3 * raw
+    assert sweep.erms_reference(tmp_path / "third", tmp_path / "ref", window=window,
+                                lowpass=4) == pytest.approx(50.0 / math.sqrt(2), rel=2e-3)
+    # refused where it cannot apply: no reference to compare with
+    with pytest.raises(SceneError, match="--lowpass"):
+        sweep.run_sweep("vertical_breakwater_small", sweep.parse_vary(["numerics.delta=0.1"]),
+                        tmp_path / "sw", metrics=["erms"], lowpass=4)
+
+
 def test_first_harmonic_error_reads_the_gauges_heights_from_the_scene(tmp_path):
     """A record of second-order theory at each point gauge's height gives p1 errors of zero;
     scaled by 0.9 at one gauge and 1.04 at the other it gives the worse, -0.1, signed; a
