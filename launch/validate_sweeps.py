@@ -249,6 +249,8 @@ def _caisson_fig8_section(name):
         deltas = list(dict.fromkeys(r["numerics.delta"] for r in rows))
         forms = list(dict.fromkeys(r["numerics.diffusion"] for r in rows))
         t0, t1 = spec["window"]
+        ref_dir = RUNS / f"{name}_reference" / "cell_000"
+        scale = sweep.dp_rms(ref_dir, spec["gauges"], spec["window"], spec["lowpass"])
         lines = [f"## Fig. 8 on a perforated caisson: e_RMS against delta ({spec['scene']})", "",
                  f"e_RMS (Pa) of dp low-passed to the wave's first {spec['lowpass']} harmonics "
                  "(both runs; the caisson analysis's filter, docs/validation/perforated.md) "
@@ -262,7 +264,9 @@ def _caisson_fig8_section(name):
                  "to the end of the run, the build-up of the wave train included (the short "
                  "CI scene ends before a periodic window; docs/sweeps.md, erms). A "
                  "convergence error, not an error against the laboratory (the experiments "
-                 "are not public). In brackets: m0hf/m0 (eq. 19) of the raw dp, the largest "
+                 f"are not public). The reference's own RMS of the same filtered dp over the "
+                 f"same gauges and window: {_fmt(scale)} Pa. "
+                 "In brackets: m0hf/m0 (eq. 19) of the raw dp, the largest "
                  "over the gauges, and the run's wall returns. Wall time of each cell on one "
                  "core, two at a time.", "",
                  "| delta | " + " | ".join(forms) + " | "

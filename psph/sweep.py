@@ -124,6 +124,21 @@ def erms_reference(run_dir, ref_dir, gauges=(), window=None, lowpass=0):
     return float(np.sqrt(np.mean(np.square(err))))
 
 
+def dp_rms(run_dir, gauges=(), window=None, lowpass=0):
+    """The RMS of a run's own dp over the gauges and the samples in the window (Pa), raw or
+    low-passed as in :func:`erms_reference`: the scale an e_RMS against that run is read
+    against."""
+    t, cols = analysis.read_gauges(Path(run_dir) / "gauges.csv")
+    names = _dp_columns(cols, gauges)
+    sel = _window(t, window)
+    if not names or not sel.any():
+        return float("nan")
+    dp = np.array([cols[n + ":dp"] for n in names])
+    if lowpass:
+        dp = analysis.lowpass_harmonics(t, dp, _wave_period(run_dir), lowpass)
+    return float(np.sqrt(np.mean(np.square(dp[:, sel]))))
+
+
 def _wave_period(run_dir):
     scene = json.loads((Path(run_dir) / "summary.json").read_text())["resolved_scene"]
     return scene["wavemaker"]["period"]

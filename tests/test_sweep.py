@@ -120,6 +120,8 @@ def test_erms_lowpass_compares_the_wave_harmonics_only(tmp_path):
                                 lowpass=4) < 1e-3 * raw
     assert sweep.erms_reference(tmp_path / "third", tmp_path / "ref", window=window,
                                 lowpass=4) == pytest.approx(50.0 / math.sqrt(2), rel=2e-3)
+    assert sweep.dp_rms(tmp_path / "noisy", window=window, lowpass=4) == pytest.approx(
+        math.sqrt((300.0 ** 2 + 40.0 ** 2) / 2), rel=3e-3)  # the window is 4 periods + 1 sample
     # refused where it cannot apply: no reference to compare with
     with pytest.raises(SceneError, match="--lowpass"):
         sweep.run_sweep("vertical_breakwater_small", sweep.parse_vary(["numerics.delta=0.1"]),
