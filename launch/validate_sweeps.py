@@ -290,7 +290,24 @@ def _caisson_fig8_section(name):
         lines += ["", "Lowest e_RMS per delta: "
                   + ", ".join(f"{d:g}: {f}" for d, f in best.items())
                   + f" ({', '.join(f'{f} {n}' for f, n in wins.items())} of {len(best)}).", "",
-                  f"![{name}](sweeps_{name}.png)", ""]
+                  "The same e_RMS face by face (seaward / front wall's chamber face / back "
+                  "wall's chamber face):", "",
+                  "| delta | " + " | ".join(forms) + " |", "|---" * (1 + len(forms)) + "|"]
+        faces = {}
+        for g in spec["gauges"]:
+            faces.setdefault(g.split(":")[1], []).append(g)
+        for d in deltas:
+            cells = {r["numerics.diffusion"]: r for r in rows if r["numerics.delta"] == d}
+            vals = []
+            for f in forms:
+                cell_dir = RUNS / name / f"cell_{int(cells[f]['cell']):03d}"
+                vals.append(" / ".join(
+                    _fmt(sweep.erms_reference(cell_dir, ref_dir, names, spec["window"],
+                                              spec["lowpass"]))
+                    for names in faces.values())
+                    if str(cells[f]["status"]) == "completed" else "failed")
+            lines.append(f"| {d:g} | " + " | ".join(vals) + " |")
+        lines += ["", f"![{name}](sweeps_{name}.png)", ""]
         return lines
 
     return section
