@@ -7,8 +7,8 @@
     python launch/validate_sweeps.py --run pareto_wendland  # 24 cells, about 10 min
     python launch/validate_sweeps.py --run pareto_breakwater  # 16 cells, about 30 min
     python launch/validate_sweeps.py --run pareto_breakwater_wendland  # 12 cells, about 12 min
-    python launch/validate_sweeps.py --run stability # 27 cells, about 8 min on 2 cores
-    python launch/validate_sweeps.py --run stability_xsph  # 8 cells, about 3 min
+    python launch/validate_sweeps.py --run stability # 36 cells, about 10 min on 2 cores
+    python launch/validate_sweeps.py --run stability_xsph  # 12 cells, about 4 min
     python launch/validate_sweeps.py --run stability_breakwater  # 18 cells, about 30 min
     python launch/validate_sweeps.py --run fig8_p1_reference --jobs 1  # 1 cell (2 threads)
     python launch/validate_sweeps.py --run fig8_p1   # 15 cells (caisson 1, small scene)
@@ -137,12 +137,12 @@ SWEEPS = {
                                  gauges=BREAKWATER_GAUGES),
     # stability map of the violent case: the dam break at H/20, every cell stable or failed
     "stability": dict(scene="dam_break",
-                      vary=["numerics.cfl=0.5,1.0,1.5", "numerics.delta=0.02,0.1,0.2",
+                      vary=["numerics.cfl=0.5,1.0,1.5,1.8", "numerics.delta=0.02,0.1,0.2",
                             "numerics.alpha=0,0.01,0.05"],
                       sets=DAM_BREAK_SETS, metrics=["band"]),
     # the XSPH axis of the same map: eps_X 0 and 0.5 against the map's 0.25, at delta 0.1
     "stability_xsph": dict(scene="dam_break",
-                           vary=["numerics.cfl=1.0,1.5", "numerics.alpha=0,0.01",
+                           vary=["numerics.cfl=1.0,1.5,1.8", "numerics.alpha=0,0.01",
                                  "numerics.xsph=0,0.5"],
                            sets=DAM_BREAK_SETS, metrics=["band"]),
 }
@@ -468,7 +468,8 @@ def stability_section(rows):
              "Each cell: stable (the run reached t* = 7) with its band fraction (docs/sweeps.md, "
              "band: share of the experiment's samples in t* in [2, 7] inside the 2.5-97.5 % "
              "band, mean of sensors 2-4) and wall returns, or failed with its cause and t*. "
-             "The defaults (CFL 1, delta 0.1, alpha 0.01) are marked *.", ""]
+             "The defaults (CFL 1, delta 0.1, alpha 0.01) are marked *; the dam_break scene "
+             "itself ships CFL 1.8 with the same delta and alpha (the CFL 1.8 row).", ""]
     return lines + _stability_grid(rows, _stability_cell) + ["![stability](sweeps_stability.png)", ""]
 
 
