@@ -237,6 +237,20 @@ def test_a_cell_that_blows_up_is_a_result(tmp_path, capsys):
     assert np.isfinite(row["failure_t"]) and np.isfinite(row["failure_x"])
 
 
+def test_lowpass_outside_a_wave_scene_is_refused_in_one_line(tmp_path, capsys):
+    """psph sweep --lowpass on a scene without a wave period: one line naming the option and
+    what it needs; nothing is run or written."""
+    from psph import cli
+    ref = tmp_path / "ref"
+    _, sc = S.load("vertical_breakwater_small")
+    _write_run(ref, sc, np.arange(0.0, 1.0, 0.01), {"a:dp": np.zeros(100)})
+    code = cli.main(["sweep", "hydrostatic", "--vary", "numerics.delta=0.1", "--lowpass", "4",
+                     "--reference", str(ref), "--out", str(tmp_path / "sw")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code != 0 and len(err) == 1 and "--lowpass 4" in err[0] and "piston" in err[0]
+    assert not (tmp_path / "sw").exists()
+
+
 def test_band_fraction_on_the_experiments_own_median_and_off_it():
     """The median curve of a sensor lies inside its own band everywhere (fraction 1, RMS 0);
     the median plus one full scale lies inside nowhere it is narrower than that."""
