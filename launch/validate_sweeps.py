@@ -6,6 +6,7 @@
     python launch/validate_sweeps.py --run pareto    # 48 cells, about 20 min on 2 cores
     python launch/validate_sweeps.py --run pareto_wendland  # 24 cells, about 10 min
     python launch/validate_sweeps.py --run pareto_breakwater  # 16 cells, about 30 min
+    python launch/validate_sweeps.py --run pareto_breakwater_cfl05  # 4 cells, about 15 min
     python launch/validate_sweeps.py --run pareto_breakwater_wendland  # 12 cells, about 12 min
     python launch/validate_sweeps.py --run stability # 36 cells, about 10 min on 2 cores
     python launch/validate_sweeps.py --run stability_xsph  # 12 cells, about 4 min
@@ -121,6 +122,13 @@ SWEEPS = {
                                     "numerics.diffusion=AN,HY"],
                               sets=BREAKWATER_SETS, metrics=["harmonic", "erms", "m0hf"],
                               gauges=BREAKWATER_GAUGES),
+    # the CFL 0.5 end of the same front, at d/20 and d/30 (at d/40-d/50 a cell would take
+    # 15-25 min on one core)
+    "pareto_breakwater_cfl05": dict(scene="vertical_breakwater_small",
+                                    vary=[BREAKWATER_DX.rsplit(",", 2)[0], "numerics.cfl=0.5",
+                                          "numerics.diffusion=AN,HY"],
+                                    sets=BREAKWATER_SETS, metrics=["harmonic", "erms", "m0hf"],
+                                    gauges=BREAKWATER_GAUGES),
     # its h/dx = 2 axis with the kernel meant for it, d/20 to d/40
     "pareto_breakwater_wendland": dict(scene="vertical_breakwater_small",
                                        vary=[BREAKWATER_DX.rsplit(",", 1)[0],
@@ -424,6 +432,13 @@ def pareto_breakwater_section(rows):
                                           "(sweeps_pareto_breakwater.png)", ""]
 
 
+def pareto_breakwater_cfl05_section(rows):
+    return _breakwater_section(
+        rows, "The same front at CFL 0.5 (vertical_breakwater_small, d/20 and d/30)",
+        "the Gaussian at h/dx = 4/3, CFL 0.5 only (the cells above at CFL 1 and 1.5 are the "
+        "comparison).")
+
+
 def pareto_breakwater_wendland_section(rows):
     return _breakwater_section(
         rows, "Pareto front at h/dx = 2 with Wendland (vertical_breakwater_small)",
@@ -534,6 +549,7 @@ def report():
                 ("pareto", pareto_section),
                 ("pareto_wendland", pareto_wendland_section),
                 ("pareto_breakwater", pareto_breakwater_section),
+                ("pareto_breakwater_cfl05", pareto_breakwater_cfl05_section),
                 ("pareto_breakwater_wendland", pareto_breakwater_wendland_section),
                 ("stability", stability_section),
                 ("stability_xsph", stability_xsph_section),
