@@ -379,7 +379,7 @@ def pareto_wendland_section(rows):
              "(support 2h = 4 dx, as many neighbours as the Gaussian's at 4/3): the Gaussian "
              "is beyond its h/dx limit at 2 (docs/model.md, Kernels). Every cell, the front's "
              "marked *; decay / viscous is the fitted decay rate over 2 nu k^2. Wall time on one "
-             "core, beside other work on the machine (indicative).", "",
+             "core, two cells at a time.", "",
              "| cell | dx (m) | CFL | diffusion | period error | amplitude error | "
              "decay / viscous | wall s |", "|---|---|---|---|---|---|---|---|"]
     for r in rows:
