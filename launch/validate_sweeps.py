@@ -436,7 +436,7 @@ def pareto_breakwater_cfl05_section(rows):
     return _breakwater_section(
         rows, "The same front at CFL 0.5 (vertical_breakwater_small, d/20 and d/30)",
         "the Gaussian at h/dx = 4/3, CFL 0.5 only (the cells above at CFL 1 and 1.5 are the "
-        "comparison).")
+        "comparison).") + [""]
 
 
 def pareto_breakwater_wendland_section(rows):
