@@ -411,8 +411,13 @@ def sweep_figure(rows, varied, metrics, path):
         ax.set_ylabel(f"|{err_key}|")
         ax.set_xscale("log")
         ax.set_yscale("log")
-        # the minor ticks' labels of a log axis spanning less than a decade overlap
+        # the minor ticks' labels of a log axis overlap; an axis spanning less than a decade
+        # has no major tick, so it gets one at every 1-9 x 10^k instead
         ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+        positive = [c for c in cost if np.isfinite(c) and c > 0]
+        if positive and max(positive) < 10 * min(positive):
+            ax.xaxis.set_major_locator(matplotlib.ticker.LogLocator(subs=np.arange(1.0, 10.0)))
+            ax.xaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda v, _: f"{v:g}"))
         ax.legend(fontsize=7)
         ax.grid(alpha=0.3, which="both")
     return _save(fig, path)
