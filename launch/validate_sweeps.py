@@ -58,7 +58,9 @@ def _caisson_sweeps(scene_name):
     from psph import perforated
     from psph.scene import load
     _, scene = load(scene_name)
-    gauges = perforated.submerged_face_gauges(scene)
+    faces = {face: perforated.submerged_face_gauges(scene, (face,))
+             for face in ("sea", "front", "back")}
+    gauges = [g for names in faces.values() for g in names]
     tag = scene_name.replace("perforated_", "p").replace("_small", "")
     spacing = f"structure.0.gauge_spacing={scene['numerics']['dx']!r}"
     return {
@@ -70,7 +72,7 @@ def _caisson_sweeps(scene_name):
                             vary=["numerics.delta=0.02,0.05,0.1,0.15,0.2",
                                   "numerics.diffusion=MO,AN,HY"],
                             sets=BREAKWATER_SETS, metrics=["erms", "m0hf"], gauges=gauges,
-                            window=perforated.loading_window(scene),
+                            faces=faces, window=perforated.loading_window(scene),
                             lowpass=perforated.HARMONICS,
                             reference=RUNS / f"fig8_{tag}_reference" / "cell_000"),
     }
@@ -217,8 +219,6 @@ def fig8_section(rows):
 
 
 def fig8_large_section(rows):
-    deltas = list(dict.fromkeys(r["numerics.delta"] for r in rows))
-    forms = list(dict.fromkeys(r["numerics.diffusion"] for r in rows))
     lines = ["## Fig. 8 on the paper's wave: e_RMS against delta (vertical_breakwater)", "",
              "e_RMS (Pa) of dp at the two submerged wall gauges (z/d = 0.79, 0.93) over the "
              "last six periods (docs/sweeps.md, erms) against the finest HY run this machine "
@@ -226,14 +226,22 @@ def fig8_large_section(rows):
              "not public, so this is a convergence error, not an error against the "
              "laboratory). The cells are d/30, H = 0.1 m, T = 0.8 s, the scene's wall contact "
              "on. In brackets: m0hf/m0 (eq. 19), the larger of the two gauges. Wall time of "
-             "each cell on one core, two at a time.", "",
-             "| delta | " + " | ".join(forms) + " | " + " | ".join(f"{f} wall s" for f in forms)
+             "each cell on one core, two at a time.", ""]
+    lines += _delta_table(rows, lambda r: f"{_fmt(r['erms'])} ({_fmt(r['m0hf'], 2)})")
+    return lines + ["![fig8, paper's wave](sweeps_fig8_large.png)", ""]
+
+
+def _delta_table(rows, completed_text):
+    """The delta x formulation table of e_RMS with each cell's wall time, a failed cell
+    with its cause and time, and the line naming the lowest e_RMS per delta."""
+    deltas = list(dict.fromkeys(r["numerics.delta"] for r in rows))
+    forms = list(dict.fromkeys(r["numerics.diffusion"] for r in rows))
+    lines = ["| delta | " + " | ".join(forms) + " | " + " | ".join(f"{f} wall s" for f in forms)
              + " |", "|---" * (1 + 2 * len(forms)) + "|"]
     best = {}
     for d in deltas:
         cells = {r["numerics.diffusion"]: r for r in rows if r["numerics.delta"] == d}
-        vals = [f"{_fmt(cells[f]['erms'])} ({_fmt(cells[f]['m0hf'], 2)})"
-                if str(cells[f]["status"]) == "completed" else
+        vals = [completed_text(cells[f]) if str(cells[f]["status"]) == "completed" else
                 f"**failed** ({cells[f]['failure_cause']}, t = {_fmt(cells[f]['failure_t'])} s)"
                 for f in forms]
         lines.append(f"| {d:g} | " + " | ".join(vals) + " | "
@@ -242,22 +250,21 @@ def fig8_large_section(rows):
         if done:
             best[d] = min(done, key=done.get)
     wins = {f: sum(1 for v in best.values() if v == f) for f in forms}
-    lines += ["", "Lowest e_RMS per delta: " + ", ".join(f"{d:g}: {f}" for d, f in best.items())
-              + f" ({', '.join(f'{f} {n}' for f, n in wins.items())} of {len(best)}).", "",
-              "![fig8, paper's wave](sweeps_fig8_large.png)", ""]
-    return lines
+    return lines + ["", "Lowest e_RMS per delta: "
+                    + ", ".join(f"{d:g}: {f}" for d, f in best.items())
+                    + f" ({', '.join(f'{f} {n}' for f, n in wins.items())} of {len(best)}).", ""]
 
 
 def _caisson_fig8_section(name):
     """Fig. 8 on one small caisson: e_RMS per delta and formulation against the reference."""
     spec = SWEEPS[name]
-    ref = sweep.read_csv(RUNS / f"{name}_reference" / "sweep.csv")[0]
+    ref_dir = spec["reference"]
+    ref = sweep.read_csv(ref_dir.parent / "sweep.csv")[0]
 
     def section(rows):
         deltas = list(dict.fromkeys(r["numerics.delta"] for r in rows))
         forms = list(dict.fromkeys(r["numerics.diffusion"] for r in rows))
         t0, t1 = spec["window"]
-        ref_dir = RUNS / f"{name}_reference" / "cell_000"
         scale = sweep.dp_rms(ref_dir, spec["gauges"], spec["window"], spec["lowpass"])
         lines = [f"## Fig. 8 on a perforated caisson: e_RMS against delta ({spec['scene']})", "",
                  f"e_RMS (Pa) of dp low-passed to the wave's first {spec['lowpass']} harmonics "
@@ -276,34 +283,12 @@ def _caisson_fig8_section(name):
                  f"same gauges and window: {_fmt(scale)} Pa. "
                  "In brackets: m0hf/m0 (eq. 19) of the raw dp, the largest "
                  "over the gauges, and the run's wall returns. Wall time of each cell on one "
-                 "core, two at a time.", "",
-                 "| delta | " + " | ".join(forms) + " | "
-                 + " | ".join(f"{f} wall s" for f in forms) + " |",
-                 "|---" * (1 + 2 * len(forms)) + "|"]
-        best = {}
-        for d in deltas:
-            cells = {r["numerics.diffusion"]: r for r in rows if r["numerics.delta"] == d}
-            vals = [f"{_fmt(cells[f]['erms'])} ({_fmt(cells[f]['m0hf'], 2)}, "
-                    f"{_fmt(cells[f]['wall_returns'])})"
-                    if str(cells[f]["status"]) == "completed" else
-                    f"**failed** ({cells[f]['failure_cause']}, t = "
-                    f"{_fmt(cells[f]['failure_t'])} s)" for f in forms]
-            lines.append(f"| {d:g} | " + " | ".join(vals) + " | "
-                         + " | ".join(_fmt(cells[f]["wall_s"]) for f in forms) + " |")
-            done = {f: float(cells[f]["erms"]) for f in forms
-                    if str(cells[f]["status"]) == "completed"}
-            if done:
-                best[d] = min(done, key=done.get)
-        wins = {f: sum(1 for v in best.values() if v == f) for f in forms}
-        lines += ["", "Lowest e_RMS per delta: "
-                  + ", ".join(f"{d:g}: {f}" for d, f in best.items())
-                  + f" ({', '.join(f'{f} {n}' for f, n in wins.items())} of {len(best)}).", "",
-                  "The same e_RMS face by face (seaward / front wall's chamber face / back "
+                 "core, two at a time.", ""]
+        lines += _delta_table(rows, lambda r: f"{_fmt(r['erms'])} ({_fmt(r['m0hf'], 2)}, "
+                                              f"{_fmt(r['wall_returns'])})")
+        lines += ["The same e_RMS face by face (seaward / front wall's chamber face / back "
                   "wall's chamber face):", "",
                   "| delta | " + " | ".join(forms) + " |", "|---" * (1 + len(forms)) + "|"]
-        faces = {}
-        for g in spec["gauges"]:
-            faces.setdefault(g.split(":")[1], []).append(g)
         for d in deltas:
             cells = {r["numerics.diffusion"]: r for r in rows if r["numerics.delta"] == d}
             vals = []
@@ -312,7 +297,7 @@ def _caisson_fig8_section(name):
                 vals.append(" / ".join(
                     _fmt(sweep.erms_reference(cell_dir, ref_dir, names, spec["window"],
                                               spec["lowpass"]))
-                    for names in faces.values())
+                    for names in spec["faces"].values())
                     if str(cells[f]["status"]) == "completed" else "failed")
             lines.append(f"| {d:g} | " + " | ".join(vals) + " |")
         lines += ["", f"![{name}](sweeps_{name}.png)", ""]
