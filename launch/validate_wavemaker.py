@@ -3,6 +3,7 @@
     python launch/validate_wavemaker.py --run         # three runs, d/20, about 10 min each on 2 cores
     python launch/validate_wavemaker.py --irregular   # irregular_flume, about 15 min on 2 cores
     python launch/validate_wavemaker.py --lone        # 26 lone-wave runs, about 40 min on 2 cores
+    python launch/validate_wavemaker.py --packet      # four packet-flume runs, about 8 min each on one core
     python launch/validate_wavemaker.py               # docs/validation/wavemaker.md + figures
 
 Absorption: the shipped vertical_breakwater_small at d/20 with t_end = 40 T and wave gauges
@@ -114,6 +115,38 @@ def run_irregular():
     run_scene("irregular_flume", out=str(IRREGULAR))
 
 
+PACKET = RUNS / "packet"
+# name: (label, absorption_gain or None for a rigid paddle, [numerics] overrides); the
+# wall contact as in the other piston scenes (the paddle's foot lost particles without it)
+PACKET_CASES = {"rigid": ("rigid paddle, HY", None, {}),
+                "rigid_an": ("rigid paddle, AN", None, {"diffusion": "AN"}),
+                "gain1": ("absorbing, gain 1, HY", 1.0, {}),
+                "gain085": ("absorbing, gain 0.85, HY", 0.85, {})}
+PACKET_CONTACT = 0.3
+
+
+def packet_scene(name):
+    """The packet flume of PACKET_CASES[name] (psph.cases.packet_flume), written as a TOML."""
+    from psph import cases
+    label, gain, over = PACKET_CASES[name]
+    raw = cases.packet_flume(name, absorption_gain=gain,
+                             overrides={"wall_contact": PACKET_CONTACT, **over})
+    PACKET.mkdir(parents=True, exist_ok=True)
+    path = PACKET / f"{name}.toml"
+    path.write_text(f"# {label}: the packet flume\n" + scenes.to_toml(raw))
+    return path
+
+
+def run_packet(names):
+    from psph.runner import run_scene
+    for name in names or PACKET_CASES:
+        path = packet_scene(name)
+        if _kept(PACKET / name, scenes.load(str(path))[1]):
+            print(f"packet {name}: completed, kept")
+            continue
+        run_scene(str(path), out=str(PACKET / name))
+
+
 def lone_scene(thickness):
     """irregular_flume with the paddle ``thickness`` m thick and the lone wave's gauges."""
     _, sc = scenes.load("irregular_flume")
@@ -194,6 +227,57 @@ def lone_report(previous=None):
                      f"{g.mean():.3f} +- "
                      f"{std:.3f} | {rows[0]['viscous']:.4f} | {g.mean() - rows[0]['viscous']:.3f} "
                      f"| {np.median([r['wall_s'] for r in rows]):.0f} |")
+    lines.append("")
+    return lines, results
+
+
+def packet_report(previous=None):
+    """The packet flume's table (markdown lines); results in the returned dict.
+
+    Without the runs, the table is rebuilt from ``previous`` (the last wavemaker.json's)."""
+    from psph import cases
+    results = {}
+    for name in PACKET_CASES:
+        run_dir = PACKET / name
+        if not (run_dir / "summary.json").exists():
+            continue
+        summ = json.loads((run_dir / "summary.json").read_text())
+        t, cols = analysis.read_gauges(run_dir / "gauges.csv")
+        res = {"status": summ["status"], "wall_s": summ["wall_s"],
+               "returns": summ.get("wall_returns", 0), "escaped": summ.get("escaped", 0)}
+        if summ["status"] == "completed":
+            res.update(cases.packet_budget(t, cols, summ["resolved_scene"]))
+        results[name] = res
+    if not results and previous:
+        results = previous
+    g = cases.PACKET_GAUGES
+    lines = ["## A packet: what the paddle sends back", "",
+             "`psph.cases.packet_flume`: the small breakwater's wave (H = 0.02 m, T = 0.8 s, "
+             "d = 0.54 m, d/20) as a 7-period packet (`wavemaker.duration`), the wall moved to "
+             "6 m, so that each wave gauge sees the packet pass alone: generated, reflected by "
+             "the wall, re-reflected by the paddle. `psph.cases.packet_budget` weighs each pass "
+             "by its first-harmonic energy (`psph.analysis.packet_energy`): the decay rate from "
+             f"the generated pass at {g['near']:g} and {g['far']:g} m, then at {g['mid']:g} m "
+             "the wall's pass over the generated one and the paddle's over the wall's, each a "
+             f"round trip of {2 * (6.0 - g['mid']):g} m; 'seen' as measured, the others with "
+             "the decay on the round trip taken off. Numerics: the reflection flume's (HY, the "
+             f"wall a structure, alpha = 0.002) with `wall_contact = {PACKET_CONTACT:g}`; one "
+             "rank, one thread.", "",
+             "| case | decay per m | K_wall seen | K_wall | K_paddle seen | K_paddle "
+             "| paddle / wall | wall returns | run | wall s |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for name, (label, _, _) in PACKET_CASES.items():
+        r = results.get(name)
+        if not r:
+            continue
+        if r["status"] != "completed":
+            lines.append(f"| {label} | | | | | | | {r['returns']} | {r['status']} | "
+                         f"{r['wall_s']:.0f} |")
+            continue
+        lines.append(f"| {label} | {100 * r['decay_per_m']:.1f} % | {r['K_wall_seen']:.3f} | "
+                     f"{r['K_wall']:.3f} | {r['K_paddle_seen']:.3f} | {r['K_paddle']:.3f} | "
+                     f"{r['paddle_over_wall']:.3f} | {r['returns']} | completed | "
+                     f"{r['wall_s']:.0f} |")
     lines.append("")
     return lines, results
 
@@ -413,10 +497,12 @@ def report():
     reg_lines, reg = regular_report(plt, previous.get("absorption"))
     irr_lines, irr = irregular_report(plt)
     lone_lines, lone = lone_report(previous.get("lone"))
+    packet_lines, packet = packet_report(previous.get("packet"))
     (DOCS / "wavemaker.json").write_text(json.dumps({"absorption": reg, "irregular": irr,
-                                                     "lone": lone},
+                                                     "lone": lone, "packet": packet},
                                                     indent=2, sort_keys=True) + "\n")
-    write_generated_page(DOCS / "wavemaker.md", "\n".join(reg_lines + irr_lines + lone_lines))
+    write_generated_page(DOCS / "wavemaker.md", "\n".join(reg_lines + packet_lines
+                                                           + irr_lines + lone_lines))
     print(f"wrote {DOCS / 'wavemaker.md'}")
 
 
@@ -425,6 +511,8 @@ def main():
     ap.add_argument("--run", action="store_true", help="the three absorption runs")
     ap.add_argument("--irregular", action="store_true", help="the irregular sea's run")
     ap.add_argument("--lone", action="store_true", help="the lone wave's 26 runs")
+    ap.add_argument("--packet", nargs="*", metavar="NAME", choices=list(PACKET_CASES),
+                    help="the packet flume's runs (all four without a NAME)")
     args = ap.parse_args()
     if args.run:
         run()
@@ -432,6 +520,8 @@ def main():
         run_irregular()
     if args.lone:
         run_lone()
+    if args.packet is not None:
+        run_packet(args.packet)
     report()
 
 

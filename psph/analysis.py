@@ -677,6 +677,29 @@ def paddle_reflection(t, eta, x, period, depth, before, after, window_periods=2,
             "a_reflected_after": a_r, "K_wall_after": a_r / a_i, "windows": int(len(y))}
 
 
+def packet_energy(t, eta, period, span):
+    """A wave packet's first-harmonic energy at one gauge: sum |a_n|^2 over one-period
+    windows stepped by a quarter period whose centres lie in ``span`` (t0, t1), a_n each
+    window's first-harmonic amplitude (:func:`harmonics`, m).  Where one packet at a time
+    passes the gauge, the ratio of two passes' energies is the square of their amplitude
+    ratio, however the packet disperses on the way (linear waves keep their energy).
+    Returns ``(energy, peak)``: the sum (m^2) and the largest a_n (m)."""
+    t = np.asarray(t)
+    eta = np.asarray(eta)
+    amps = []
+    t0 = span[0] - 0.5 * period
+    while t0 + 0.5 * period <= span[1] + 1e-9:
+        sel = (t >= t0) & (t < t0 + period)
+        # only whole windows: a part of a period does not hold three harmonics apart
+        if t0 >= t[0] and t0 + period <= t[-1] and sel.sum() >= 8:
+            amps.append(harmonics(t[sel], eta[sel], period, n=3)[1][0])
+        t0 += 0.25 * period
+    amps = np.array(amps)
+    if len(amps) == 0:
+        return float("nan"), float("nan")
+    return float(np.sum(amps ** 2)), float(amps.max())
+
+
 def incident_reflected_spectrum(t, eta, x, depth, f_band=None, g=9.81):
     """Incident and reflected spectra of an irregular sea from three (or more) wave gauges
     at ``x``, frequency by frequency (Mansard and Funke 1980; docs/oracles.md section 8).

@@ -370,6 +370,85 @@ def reflection_budget(t, cols, period, depth, length=4.0, near_window=(4.0, 8.8)
             "windows": len(refl["K_windows"])}
 
 
+#: packet_flume's gauges (m from the paddle): two for the packet's decay, one where the
+#: passes are weighed
+PACKET_GAUGES = {"near": 1.5, "mid": 3.0, "far": 3.5}
+
+
+def packet_flume(name, d_over_dx=20, periods=7, absorption_gain=None, length=6.0,
+                 t_end=32.0, overrides=None):
+    """:func:`reflection_flume` 6 m long with a packet of ``periods`` periods (the paddle
+    then rests: ``wavemaker.duration``), single wave gauges at :data:`PACKET_GAUGES`, and the
+    absorber's gauges ``wg_paddle`` (0.3 m) and ``wg_a`` (0.5 m); with ``absorption_gain``
+    the paddle absorbs (``separation``) at that gain.  The flume is long enough that each
+    gauge sees the packet pass alone: generated, reflected by the far wall, re-reflected by
+    the paddle (docs/validation/wavemaker.md, A packet).  Returns the raw scene."""
+    raw = reflection_flume("packet_" + name, d_over_dx, length=length, t_end=t_end,
+                           overrides=overrides)
+    T = raw["wavemaker"]["period"]
+    raw["wavemaker"]["duration"] = (periods - 1) * T  # the one-period ramp down follows
+    raw["gauge"] = [g for g in raw["gauge"] if g["type"] != "wave"]
+    raw["gauge"] += [{"type": "wave", "name": n, "x": x} for n, x in PACKET_GAUGES.items()]
+    raw["gauge"] += [{"type": "wave", "name": "wg_paddle", "x": 0.3},
+                     {"type": "wave", "name": "wg_a", "x": 0.5}]
+    if absorption_gain is not None:
+        raw["wavemaker"].update({"absorption": "separation", "absorption_gauge": "wg_paddle",
+                                 "absorption_gauge_far": "wg_a",
+                                 "absorption_gain": absorption_gain})
+    return raw
+
+
+def packet_budget(t, cols, scene, length=6.0):
+    """What the far wall and the paddle send back of a :func:`packet_flume`'s packet.
+
+    A pass reaches a gauge at x at the linear group velocity c_g: generated at x / c_g,
+    reflected by the wall (at ``length``) at (2 length - x) / c_g, re-reflected by the paddle
+    at (2 length + x) / c_g; each pass is weighed over the packet's length plus a period
+    either side (:func:`psph.analysis.packet_energy`).  The decay rate kappa comes from the
+    generated pass at ``near`` and ``far``, kappa = ln(E_near / E_far) / (2 (x_far - x_near));
+    at ``mid`` the wall's pass over the generated one gives K_wall e^(-kappa L_1), the
+    paddle's pass over the wall's K_paddle e^(-kappa L_2) (L_1 = 2 (length - x),
+    L_2 = 2 x: the round trips).  Both are returned as measured (``K_wall_seen``,
+    ``K_paddle_seen``) and with the decay taken off (``K_wall``, ``K_paddle``).  With
+    ``mid`` at the flume's centre both round trips are the same length, and
+    ``paddle_over_wall`` = K_paddle_seen / K_wall_seen is K_paddle / K_wall without kappa
+    (the decay of a generated pass, whose spectrum is the broadest the packet has).
+    """
+    from .analysis import packet_energy
+    from .waves import group_velocity
+    wm = scene["wavemaker"]
+    T = wm["period"]
+    cg = group_velocity(T, scene["water"]["depth"])
+    span = wm["duration"] + (wm["ramp"] or T)
+
+    def energy(name, travelled):
+        """The pass at gauge ``name`` that has travelled ``travelled(x)`` m from the paddle."""
+        t0 = travelled(PACKET_GAUGES[name]) / cg
+        return packet_energy(t, cols[f"{name}:eta"], T, (t0 - T, t0 + span + T))
+
+    def out(x):
+        return x
+
+    def wall(x):
+        return 2 * length - x
+
+    def paddle(x):
+        return 2 * length + x
+    e_near, a_near = energy("near", out)
+    e_far, _ = energy("far", out)
+    kappa = math.log(e_near / e_far) / (2 * (PACKET_GAUGES["far"] - PACKET_GAUGES["near"]))
+    xm = PACKET_GAUGES["mid"]
+    e_gen, _ = energy("mid", out)
+    e_wall, _ = energy("mid", wall)
+    e_back, _ = energy("mid", paddle)
+    seen_wall, seen_paddle = math.sqrt(e_wall / e_gen), math.sqrt(e_back / e_wall)
+    return {"a_near": a_near, "decay_per_m": kappa,
+            "K_wall_seen": seen_wall, "K_paddle_seen": seen_paddle,
+            "K_wall": seen_wall * math.exp(kappa * 2 * (length - xm)),
+            "K_paddle": seen_paddle * math.exp(kappa * 2 * xm),
+            "paddle_over_wall": seen_paddle / seen_wall}
+
+
 def standing_wave_decay(mode, d_over_dx=20, diffusion="AN", structure_walls=False,
                         alpha=0.002, depth=0.54, wavelength=1.0, periods=10, overrides=None):
     """Decay of a closed tank's standing wave of mode ``mode`` and wavelength ``wavelength``
@@ -415,3 +494,5 @@ def standing_wave_decay(mode, d_over_dx=20, diffusion="AN", structure_walls=Fals
     nu = artificial_viscosity(sim.scene, sim.c0)
     return {"gamma": fit["gamma"], "omega": fit["omega"], "omega_linear": omega0,
             "two_nu_k2": 2 * nu * k * k, "wall_s": wall}
+
+

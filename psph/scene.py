@@ -271,6 +271,10 @@ SCHEMA = {
                          "with the evanescent modes (psph.waves.PistonSecondOrder)"),
         "ramp": (_num(0.0), 0.0, "s", "duration of the start-up ramp (piston, 0: one period; "
                                       "file, 0: none; irregular, 0: 2 tp)"),
+        "duration": (_num(0.0), 0.0, "s",
+                     "piston: 0, the wave runs to the end; > 0, a wave packet: after this time "
+                     "the stroke ramps down over wavemaker.ramp and the paddle rests (and "
+                     "absorbs, with absorption) from then on"),
         "absorption": (_choice("none", "linear", "separation"), "none", "",
                        "piston: active absorption of reflected waves (docs/model.md, Wavemaker); "
                        "linear: one gauge less linear theory's generated wave; separation: "
@@ -452,6 +456,10 @@ def resolve(raw):
         for key in ("height", "period"):
             if not wm[key] > 0:
                 raise SceneError(f"wavemaker.{key} = {wm[key]!r}: must be > 0 for a piston")
+    if wm["duration"] > 0 and wm["type"] != "piston":
+        raise SceneError(f"wavemaker.duration = {wm['duration']!r}: only with wavemaker.type = "
+                         f"'piston' (a packet of the target wave); allowed: 0 for "
+                         f"type {wm['type']!r}")
     if wm["absorption"] != "none":
         if wm["type"] != "piston":
             raise SceneError(f"wavemaker.absorption = {wm['absorption']!r}: only with "

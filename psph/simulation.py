@@ -51,7 +51,7 @@ class SimulationError(RuntimeError):
 _HASH_FREE = {"time": ("t_end", "max_steps"), "numerics": ("escape",)}
 _HASH_NEUTRAL = {("wavemaker", "gain"): 1.0, ("wavemaker", "second_order"): "madsen",
                  ("wavemaker", "irregular_order"): 1, ("wavemaker", "absorption_gauge_far"): "",
-                 ("wavemaker", "absorption_gain"): 1.0,
+                 ("wavemaker", "absorption_gain"): 1.0, ("wavemaker", "duration"): 0.0,
                  ("wavemaker", "file"): "", ("wavemaker", "absorption"): "none",
                  ("wavemaker", "absorption_gauge"): "", ("wavemaker", "hs"): 0.0,
                  ("wavemaker", "tp"): 0.0, ("wavemaker", "gamma"): 3.3, ("wavemaker", "seed"): 0,
@@ -100,7 +100,7 @@ def piston_motion(scene):
                                order=wm["irregular_order"])
     return PistonSignal(wm["gain"] * wm["height"], wm["period"], scene["water"]["depth"],
                         order=wm["order"], ramp=wm["ramp"] or None, g=scene["physics"]["g"],
-                        second_order=wm["second_order"])
+                        second_order=wm["second_order"], duration=wm["duration"])
 
 
 def beta_field(scene, x, z, structure_segments, reach):

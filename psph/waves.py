@@ -279,12 +279,35 @@ def start_ramp(t, t_ramp):
     return 0.5 * (1 - math.cos(c * t)), 0.5 * c * math.sin(c * t), 0.5 * c * c * math.cos(c * t)
 
 
-def ramped(t, t_ramp, f, df, d2f):
-    """(r f, (r f)', (r f)'') for a stroke f with derivatives df, d2f (:func:`start_ramp`)."""
-    if t_ramp <= 0 or t >= t_ramp:
-        return f, df, d2f
+def stop_ramp(t, t_stop, t_ramp):
+    """The ramp down after ``t_stop``: 1 up to t_stop, (1 + cos(pi (t - t_stop) / t_ramp)) / 2
+    over the next t_ramp, 0 after (1 throughout when t_stop <= 0), and its first two
+    derivatives."""
+    if t_stop <= 0 or t <= t_stop:
+        return 1.0, 0.0, 0.0
+    if t_ramp <= 0 or t >= t_stop + t_ramp:
+        return 0.0, 0.0, 0.0
+    c = math.pi / t_ramp
+    s = t - t_stop
+    return 0.5 * (1 + math.cos(c * s)), -0.5 * c * math.sin(c * s), -0.5 * c * c * math.cos(c * s)
+
+
+def envelope(t, t_ramp, t_stop=0.0):
+    """The stroke's envelope e(t) = r(t) q(t): the start-up ramp r (:func:`start_ramp`) times
+    the ramp down q after ``t_stop`` (:func:`stop_ramp`, over the same t_ramp), and its first
+    two derivatives."""
     r, dr, d2r = start_ramp(t, t_ramp)
-    return r * f, dr * f + r * df, d2r * f + 2 * dr * df + r * d2f
+    q, dq, d2q = stop_ramp(t, t_stop, t_ramp)
+    return r * q, dr * q + r * dq, d2r * q + 2 * dr * dq + r * d2q
+
+
+def ramped(t, t_ramp, f, df, d2f, t_stop=0.0):
+    """(e f, (e f)', (e f)'') for a stroke f with derivatives df, d2f and the envelope e of
+    :func:`envelope`."""
+    if (t_ramp <= 0 or t >= t_ramp) and (t_stop <= 0 or t <= t_stop):
+        return f, df, d2f
+    e, de, d2e = envelope(t, t_ramp, t_stop)
+    return e * f, de * f + e * df, d2e * f + 2 * de * df + e * d2f
 
 
 class PistonSignal:
@@ -295,11 +318,14 @@ class PistonSignal:
     or, with ``second_order="full"``, the stroke of ``PistonSecondOrder`` that cancels the free
     second harmonic including the evanescent modes; with order 1 both are 0.
     r(t) = (1 - cos(pi t / t_ramp)) / 2 for t < t_ramp, then 1 (docs/model.md, Time integration: the ramp
-    covers the first period by default).  Position, velocity and acceleration are exact
-    derivatives, evaluated at every RK stage time.
+    covers the first period by default).  With ``duration`` > 0 the wave is a packet: after
+    t = duration r(t) is multiplied by the same ramp run down, (1 + cos(pi (t - duration) /
+    t_ramp)) / 2, and the paddle rests at X = 0 from duration + t_ramp on
+    (:func:`envelope`).  Position, velocity and acceleration are exact derivatives,
+    evaluated at every RK stage time.
     """
 
-    def __init__(self, H, T, h, order=2, ramp=None, g=G, second_order="madsen"):
+    def __init__(self, H, T, h, order=2, ramp=None, g=G, second_order="madsen", duration=0.0):
         self.H, self.T, self.h = H, T, h
         self.omega = 2.0 * math.pi / T
         kh = wavenumber(T, h, g) * h
@@ -313,7 +339,12 @@ class PistonSignal:
         elif order >= 2:
             self.A2 = madsen_second_harmonic(H, T, h, g)
         self.t_ramp = T if ramp is None else ramp
+        self.duration = duration
         self.stroke = abs(self.A1) + math.hypot(self.A2, self.B2)  # largest excursion bound
+
+    def envelope(self, t):
+        """The stroke's envelope at t (:func:`envelope`): the ramps up and, for a packet, down."""
+        return envelope(t, self.t_ramp, self.duration)[0]
 
     def __call__(self, t):
         """(X, U, A): displacement, velocity, acceleration of the piston at time t."""
@@ -323,7 +354,7 @@ class PistonSignal:
         f = self.A1 * s1 + self.A2 * s2 + self.B2 * c2
         df = w * (self.A1 * c1 + 2 * (self.A2 * c2 - self.B2 * s2))
         d2f = -w * w * (self.A1 * s1 + 4 * (self.A2 * s2 + self.B2 * c2))
-        return ramped(t, self.t_ramp, f, df, d2f)
+        return ramped(t, self.t_ramp, f, df, d2f, self.duration)
 
 
 class PistonFile:
@@ -591,13 +622,12 @@ class AbsorbingPiston:
 
     def eta_target(self, t):
         """The target's first harmonic at the gauge, progressive and evanescent (linear)."""
-        r, _, _ = start_ramp(t - self.delay, self.target.t_ramp)
+        r = self.target.envelope(t - self.delay)
         return (self.a * r * math.cos(self.omega * t - self.k * self.x_gauge)
                 + self.evanescent * self._x1_target(t))
 
     def _x1_target(self, t):
-        r, _, _ = start_ramp(t, self.target.t_ramp)
-        return r * self.target.A1 * math.sin(self.omega * t)
+        return self.target.envelope(t) * self.target.A1 * math.sin(self.omega * t)
 
     def update(self, t_now, t_sample, eta):
         """Take a gauge sample ``eta`` of time ``t_sample`` (one value, or the near and far

@@ -541,3 +541,60 @@ def test_spatial_decay_recovers_a_known_damping_past_a_weak_reflection():
     # no decay, no reflection: kappa is zero to round-off
     flat = analysis.spatial_decay(t, [0.01 * np.cos(w * t - k * xp) for xp in x], x, T, d)
     assert abs(flat["kappa"]) < 1e-9
+
+
+def test_a_packet_stroke_ramps_down_and_then_rests():
+    """wavemaker.duration: the stroke is the continuous one up to the duration, its U and A
+    are X's derivatives through the ramp down (central differences within 1e-6 of the
+    largest value), and from duration + ramp on the paddle rests at X = U = A = 0."""
+    from psph.waves import PistonSignal
+    T = 0.8
+    cont = PistonSignal(0.02, T, 0.54)
+    pack = PistonSignal(0.02, T, 0.54, duration=6 * T)
+    for t in np.linspace(0.0, 6 * T, 97):
+        assert pack(t) == cont(t)
+    assert all(pack(t) == (0.0, 0.0, 0.0) for t in (7 * T, 7 * T + 0.3, 30.0))
+    eps = 1e-6
+    q = np.linspace(5.5 * T, 7.2 * T, 301)
+    X = np.array([pack(t) for t in q])
+    dX = np.array([(pack(t + eps)[0] - pack(t - eps)[0]) / (2 * eps) for t in q])
+    dU = np.array([(pack(t + eps)[1] - pack(t - eps)[1]) / (2 * eps) for t in q])
+    assert np.abs(dX - X[:, 1]).max() < 1e-6 * np.abs(X[:, 1]).max()
+    assert np.abs(dU - X[:, 2]).max() < 1e-6 * np.abs(X[:, 2]).max()
+    assert pack.envelope(6.5 * T) == pytest.approx(0.5)
+
+
+def test_packet_budget_recovers_the_wall_and_the_paddle():
+    """Synthetic single gauges of a packet_flume: a 7-period packet (its stroke's envelope)
+    leaves the paddle, decays as e^(-kappa s) along its path s, is reflected by the wall at
+    6 m (K_wall = 0.9) and by the paddle (K_paddle = 0.85, then 0.1), each gauge seeing the
+    passes one at a time.  packet_budget gives kappa, K_wall and K_paddle within 1 %
+    (measured: 0.3 % and below)."""
+    from psph import cases
+    from psph.waves import envelope, group_velocity, wavenumber
+    T, d, L, kappa, Kw = 0.8, 0.54, 6.0, 0.03, 0.9
+    k, w, cg = wavenumber(T, d), 2 * np.pi / T, group_velocity(T, d)
+    scene = {"wavemaker": {"period": T, "duration": 6 * T, "ramp": 0.0},
+             "water": {"depth": d}}
+    t = np.arange(0.0, 31.0, 0.01)
+
+    def env(s):
+        return np.array([envelope(v, T, 6 * T)[0] for v in s])
+    for Kp in (0.85, 0.1):
+        cols = {}
+        for name, x in cases.PACKET_GAUGES.items():
+            passes = [(x, 1.0, 1), (2 * L - x, Kw, -1), (2 * L + x, Kw * Kp, 1)]
+            cols[f"{name}:eta"] = sum(0.01 * gain * np.exp(-kappa * s) * env(t - s / cg)
+                                      * np.cos(k * (x if sign > 0 else -x) - w * t)
+                                      for s, gain, sign in passes)
+        res = cases.packet_budget(t, cols, scene, length=L)
+        assert res["decay_per_m"] == pytest.approx(kappa, rel=0.01)
+        assert res["K_wall"] == pytest.approx(Kw, rel=0.01)
+        assert res["K_paddle"] == pytest.approx(Kp, rel=0.01)
+        assert res["paddle_over_wall"] == pytest.approx(Kp / Kw, rel=0.01)
+
+
+def test_packet_duration_is_refused_without_a_piston(capsys):
+    assert cli.main(["check", "irregular_flume", "--set", "wavemaker.duration=5"]) != 0
+    err = capsys.readouterr().err
+    assert "wavemaker.duration = 5" in err and "'piston'" in err and "Traceback" not in err
