@@ -376,7 +376,7 @@ PACKET_GAUGES = {"near": 1.5, "mid": 3.0, "far": 3.5}
 
 
 def packet_flume(name, d_over_dx=20, periods=7, absorption_gain=None, length=6.0,
-                 t_end=32.0, overrides=None):
+                 t_end=34.5, overrides=None):
     """:func:`reflection_flume` 6 m long with a packet of ``periods`` periods (the paddle
     then rests: ``wavemaker.duration``), single wave gauges at :data:`PACKET_GAUGES`, and the
     absorber's gauges ``wg_paddle`` (0.3 m) and ``wg_a`` (0.5 m); with ``absorption_gain``
@@ -403,8 +403,11 @@ def packet_budget(t, cols, scene, length=6.0):
 
     A pass reaches a gauge at x at the linear group velocity c_g: generated at x / c_g,
     reflected by the wall (at ``length``) at (2 length - x) / c_g, re-reflected by the paddle
-    at (2 length + x) / c_g; each pass is weighed over the packet's length plus a period
-    either side (:func:`psph.analysis.packet_energy`).  The decay rate kappa comes from the
+    at (2 length + x) / c_g.  The packet spreads as it goes: its spectrum is about 1 / D wide
+    (D its duration at the paddle), so after a travel time t_s its group is longer by
+    t_s / (D f).  Each pass is weighed over its length so spread plus a period either side
+    (:func:`psph.analysis.packet_energy`), and no further than a period before the next
+    pass arrives.  The decay rate kappa comes from the
     generated pass at ``near`` and ``far``, kappa = ln(E_near / E_far) / (2 (x_far - x_near));
     at ``mid`` the wall's pass over the generated one gives K_wall e^(-kappa L_1), the
     paddle's pass over the wall's K_paddle e^(-kappa L_2) (L_1 = 2 (length - x),
@@ -421,10 +424,15 @@ def packet_budget(t, cols, scene, length=6.0):
     cg = group_velocity(T, scene["water"]["depth"])
     span = wm["duration"] + (wm["ramp"] or T)
 
-    def energy(name, travelled):
-        """The pass at gauge ``name`` that has travelled ``travelled(x)`` m from the paddle."""
-        t0 = travelled(PACKET_GAUGES[name]) / cg
-        return packet_energy(t, cols[f"{name}:eta"], T, (t0 - T, t0 + span + T))
+    def energy(name, travelled, then):
+        """The pass at gauge ``name`` that has travelled ``travelled(x)`` m from the paddle,
+        the next one ``then(x)`` m."""
+        x = PACKET_GAUGES[name]
+        t0, t_next = travelled(x) / cg, then(x) / cg
+        spread = t0 * T / span
+        return packet_energy(t, cols[f"{name}:eta"], T,
+                             (t0 - T - 0.5 * spread, min(t0 + span + T + 0.5 * spread,
+                                                         t_next - T)))
 
     def out(x):
         return x
@@ -434,13 +442,16 @@ def packet_budget(t, cols, scene, length=6.0):
 
     def paddle(x):
         return 2 * length + x
-    e_near, a_near = energy("near", out)
-    e_far, _ = energy("far", out)
+
+    def wall_again(x):
+        return 4 * length - x
+    e_near, a_near = energy("near", out, wall)
+    e_far, _ = energy("far", out, wall)
     kappa = math.log(e_near / e_far) / (2 * (PACKET_GAUGES["far"] - PACKET_GAUGES["near"]))
     xm = PACKET_GAUGES["mid"]
-    e_gen, _ = energy("mid", out)
-    e_wall, _ = energy("mid", wall)
-    e_back, _ = energy("mid", paddle)
+    e_gen, _ = energy("mid", out, wall)
+    e_wall, _ = energy("mid", wall, paddle)
+    e_back, _ = energy("mid", paddle, wall_again)
     seen_wall, seen_paddle = math.sqrt(e_wall / e_gen), math.sqrt(e_back / e_wall)
     return {"a_near": a_near, "decay_per_m": kappa,
             "K_wall_seen": seen_wall, "K_paddle_seen": seen_paddle,
@@ -450,7 +461,8 @@ def packet_budget(t, cols, scene, length=6.0):
 
 
 def standing_wave_decay(mode, d_over_dx=20, diffusion="AN", structure_walls=False,
-                        alpha=0.002, depth=0.54, wavelength=1.0, periods=10, overrides=None):
+                        alpha=0.002, depth=0.54, wavelength=1.0, periods=10, overrides=None,
+                        paddle_at_rest=False):
     """Decay of a closed tank's standing wave of mode ``mode`` and wavelength ``wavelength``
     (tank length mode x wavelength / 2), the reflection flume's wave (docs/validation/
     reflection.md).
@@ -461,9 +473,15 @@ def standing_wave_decay(mode, d_over_dx=20, diffusion="AN", structure_walls=Fals
     ``structure_walls`` (every wall flagged a structure) to differ from AN; ``overrides``
     ({key: value} of ``[numerics]``) change the rest of the numerics.  The decay rate
     gamma and omega come from a damped cosine fitted to the centre of mass after half a
-    period.  Returns a dict ``gamma``, ``omega``, ``omega_linear``, ``two_nu_k2`` (the
-    artificial viscosity's share, docs/oracles.md section 3), ``wall_s``.
+    period.  With ``paddle_at_rest`` the left wall is the flumes' paddle, 0.3 m thick and
+    standing on the floor, driven as the wavemaker (``wavemaker.type = "file"``) by a stroke
+    that stays at 0: the moving-solid machinery at rest, to compare with a fixed wall
+    (docs/validation/wavemaker.md).  Returns a dict ``gamma``, ``omega``,
+    ``omega_linear``, ``two_nu_k2`` (the artificial viscosity's share, docs/oracles.md
+    section 3), ``wall_s``.
     """
+    import tempfile
+    from pathlib import Path
     from . import scene as scenes
     from .analysis import artificial_viscosity, fit_damped_cosine, record_standing_wave
     _, sc = scenes.load("standing_wave")
@@ -488,7 +506,18 @@ def standing_wave_decay(mode, d_over_dx=20, diffusion="AN", structure_walls=Fals
     raw["time"]["t_end"] = periods * 2 * math.pi / omega0
     raw["scene"]["name"] = f"standing_wave_mode{mode}"
     raw["output"]["gauge_dt"] = 0.01
-    _, sim, ts, _, xc, wall = record_standing_wave(scene=scenes.resolve(raw))
+    with tempfile.TemporaryDirectory() as tmp:
+        if paddle_at_rest:
+            for s in raw["solid"]:
+                if s["name"] == "floor":
+                    s["x"] = [-0.6, ell + 0.1]
+                if s["name"] == "left":
+                    s["x"], s["z"] = [-0.3, 0.0], [0.0, depth + 0.36]
+            stroke = Path(tmp) / "rest.csv"
+            stroke.write_text("t,x\n" + "".join(f"{t:g},0\n" for t in
+                                                 np.linspace(0.0, raw["time"]["t_end"] + 1, 9)))
+            raw["wavemaker"] = {"type": "file", "solid": "left", "file": str(stroke)}
+        _, sim, ts, _, xc, wall = record_standing_wave(scene=scenes.resolve(raw))
     keep = ts > math.pi / omega0
     fit = fit_damped_cosine(ts[keep], xc[keep] - xc[keep].mean(), omega0)
     nu = artificial_viscosity(sim.scene, sim.c0)

@@ -576,7 +576,7 @@ def test_packet_budget_recovers_the_wall_and_the_paddle():
     k, w, cg = wavenumber(T, d), 2 * np.pi / T, group_velocity(T, d)
     scene = {"wavemaker": {"period": T, "duration": 6 * T, "ramp": 0.0},
              "water": {"depth": d}}
-    t = np.arange(0.0, 31.0, 0.01)
+    t = np.arange(0.0, 34.5, 0.01)
 
     def env(s):
         return np.array([envelope(v, T, 6 * T)[0] for v in s])
