@@ -3,7 +3,7 @@
     python launch/validate_wavemaker.py --run         # three runs, d/20, about 10 min each on 2 cores
     python launch/validate_wavemaker.py --irregular   # irregular_flume, about 15 min on 2 cores
     python launch/validate_wavemaker.py --lone        # 26 lone-wave runs, about 40 min on 2 cores
-    python launch/validate_wavemaker.py --packet      # four packet-flume runs, about 8 min each on one core
+    python launch/validate_wavemaker.py --packet      # five packet-flume runs, 8-30 min each on one core
     python launch/validate_wavemaker.py               # docs/validation/wavemaker.md + figures
 
 Absorption: the shipped vertical_breakwater_small at d/20 with t_end = 40 T and wave gauges
@@ -116,20 +116,21 @@ def run_irregular():
 
 
 PACKET = RUNS / "packet"
-# name: (label, absorption_gain or None for a rigid paddle, [numerics] overrides); the
+# name: (label, absorption_gain or None for a rigid paddle, d/dx, [numerics] overrides); the
 # wall contact as in the other piston scenes (the paddle's foot lost particles without it)
-PACKET_CASES = {"rigid": ("rigid paddle, HY", None, {}),
-                "rigid_an": ("rigid paddle, AN", None, {"diffusion": "AN"}),
-                "gain1": ("absorbing, gain 1, HY", 1.0, {}),
-                "gain085": ("absorbing, gain 0.85, HY", 0.85, {})}
+PACKET_CASES = {"rigid": ("rigid paddle, HY", None, 20, {}),
+                "rigid_an": ("rigid paddle, AN", None, 20, {"diffusion": "AN"}),
+                "gain1": ("absorbing, gain 1, HY", 1.0, 20, {}),
+                "gain085": ("absorbing, gain 0.85, HY", 0.85, 20, {}),
+                "rigid_d30": ("rigid paddle, HY, d/30", None, 30, {})}
 PACKET_CONTACT = 0.3
 
 
 def packet_scene(name):
     """The packet flume of PACKET_CASES[name] (psph.cases.packet_flume), written as a TOML."""
     from psph import cases
-    label, gain, over = PACKET_CASES[name]
-    raw = cases.packet_flume(name, absorption_gain=gain,
+    label, gain, n, over = PACKET_CASES[name]
+    raw = cases.packet_flume(name, n, absorption_gain=gain,
                              overrides={"wall_contact": PACKET_CONTACT, **over})
     PACKET.mkdir(parents=True, exist_ok=True)
     path = PACKET / f"{name}.toml"
@@ -253,7 +254,7 @@ def packet_report(previous=None):
     g = cases.PACKET_GAUGES
     lines = ["## A packet: what the paddle sends back", "",
              "`psph.cases.packet_flume`: the small breakwater's wave (H = 0.02 m, T = 0.8 s, "
-             "d = 0.54 m, d/20) as a 7-period packet (`wavemaker.duration`), the wall moved to "
+             "d = 0.54 m, d/20 unless stated) as a 7-period packet (`wavemaker.duration`), the wall moved to "
              "6 m, so that each wave gauge sees the packet pass alone: generated, reflected by "
              "the wall, re-reflected by the paddle. `psph.cases.packet_budget` weighs each pass "
              "by its first-harmonic energy (`psph.analysis.packet_energy`): the decay rate from "
@@ -266,7 +267,7 @@ def packet_report(previous=None):
              "| case | decay per m | K_wall seen | K_wall | K_paddle seen | K_paddle "
              "| paddle / wall | wall returns | run | wall s |",
              "|---|---|---|---|---|---|---|---|---|---|"]
-    for name, (label, _, _) in PACKET_CASES.items():
+    for name, (label, _, _, _) in PACKET_CASES.items():
         r = results.get(name)
         if not r:
             continue
@@ -534,7 +535,7 @@ def main():
     ap.add_argument("--irregular", action="store_true", help="the irregular sea's run")
     ap.add_argument("--lone", action="store_true", help="the lone wave's 26 runs")
     ap.add_argument("--packet", nargs="*", metavar="NAME", choices=list(PACKET_CASES),
-                    help="the packet flume's runs (all four without a NAME)")
+                    help="the packet flume's runs (all five without a NAME)")
     args = ap.parse_args()
     if args.run:
         run()

@@ -473,7 +473,7 @@ def standing_wave_decay(mode, d_over_dx=20, diffusion="AN", structure_walls=Fals
     ``structure_walls`` (every wall flagged a structure) to differ from AN; ``overrides``
     ({key: value} of ``[numerics]``) change the rest of the numerics.  The decay rate
     gamma and omega come from a damped cosine fitted to the centre of mass after half a
-    period.  With ``paddle_at_rest`` the left wall is the flumes' paddle, 0.3 m thick and
+    period.  With ``paddle_at_rest`` the left wall is a wave flume's paddle, 0.3 m thick and
     standing on the floor, driven as the wavemaker (``wavemaker.type = "file"``) by a stroke
     that stays at 0: the moving-solid machinery at rest, to compare with a fixed wall
     (docs/validation/wavemaker.md).  Returns a dict ``gamma``, ``omega``,
@@ -523,5 +523,3 @@ def standing_wave_decay(mode, d_over_dx=20, diffusion="AN", structure_walls=Fals
     nu = artificial_viscosity(sim.scene, sim.c0)
     return {"gamma": fit["gamma"], "omega": fit["omega"], "omega_linear": omega0,
             "two_nu_k2": 2 * nu * k * k, "wall_s": wall}
-
-
