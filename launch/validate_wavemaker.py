@@ -263,7 +263,7 @@ def packet_report(previous=None):
              f"round trip of {2 * (6.0 - g['mid']):g} m; 'seen' as measured, the others with "
              "the decay on the round trip taken off. Numerics: the reflection flume's (HY, the "
              f"wall a structure, alpha = 0.002) with `wall_contact = {PACKET_CONTACT:g}`; one "
-             "rank, one thread.", "",
+             "rank, one thread (d/30: two).", "",
              "| case | decay per m | K_wall seen | K_wall | K_paddle seen | K_paddle "
              "| paddle / wall | wall returns | run | wall s |",
              "|---|---|---|---|---|---|---|---|---|---|"]
