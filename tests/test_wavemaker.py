@@ -598,3 +598,24 @@ def test_packet_duration_is_refused_without_a_piston(capsys):
     assert cli.main(["check", "irregular_flume", "--set", "wavemaker.duration=5"]) != 0
     err = capsys.readouterr().err
     assert "wavemaker.duration = 5" in err and "'piston'" in err and "Traceback" not in err
+
+
+def test_packet_flume_is_a_valid_scene_whose_passes_do_not_overlap():
+    """psph.cases.packet_flume resolves and passes the scene check, rigid and absorbing; at
+    its centre gauge the generated, wall and paddle passes (packet plus a period either side)
+    come one after the other before t_end."""
+    from psph import cases
+    from psph.sanity import check_scene
+    from psph.waves import group_velocity
+    for gain in (None, 0.85):
+        sc = S.resolve(cases.packet_flume("t", absorption_gain=gain))
+        check_scene(sc)
+        wm = sc["wavemaker"]
+        assert wm["duration"] == pytest.approx(6 * wm["period"])
+        assert (wm["absorption"] == "separation") == (gain is not None)
+    T, L, x = wm["period"], 6.0, cases.PACKET_GAUGES["mid"]
+    cg = group_velocity(T, sc["water"]["depth"])
+    passes = [s / cg for s in (x, 2 * L - x, 2 * L + x, 4 * L - x)]
+    length = wm["duration"] + T
+    assert all(b - a > length + 2 * T for a, b in zip(passes, passes[1:]))
+    assert passes[2] + length + T < sc["time"]["t_end"]
