@@ -492,8 +492,10 @@ def standing_wave_decay(mode, d_over_dx=20, diffusion="AN", structure_walls=Fals
     raw["fluid"][0].update({"x": [0.0, ell], "z": [0.0, depth]})
     for s in raw["solid"]:
         if s["name"] == "floor":
-            s["x"] = [-0.1, ell + 0.1]
-        if s["name"] == "left":
+            s["x"] = [-0.6 if paddle_at_rest else -0.1, ell + 0.1]
+        if s["name"] == "left" and paddle_at_rest:  # standing on the floor, as in the flumes
+            s["x"], s["z"] = [-0.3, 0.0], [0.0, depth + 0.36]
+        elif s["name"] == "left":
             s["z"] = [-0.1, depth + 0.36]
         if s["name"] == "right":
             s["x"], s["z"] = [ell, ell + 0.1], [-0.1, depth + 0.36]
@@ -508,11 +510,6 @@ def standing_wave_decay(mode, d_over_dx=20, diffusion="AN", structure_walls=Fals
     raw["output"]["gauge_dt"] = 0.01
     with tempfile.TemporaryDirectory() as tmp:
         if paddle_at_rest:
-            for s in raw["solid"]:
-                if s["name"] == "floor":
-                    s["x"] = [-0.6, ell + 0.1]
-                if s["name"] == "left":
-                    s["x"], s["z"] = [-0.3, 0.0], [0.0, depth + 0.36]
             stroke = Path(tmp) / "rest.csv"
             stroke.write_text("t,x\n" + "".join(f"{t:g},0\n" for t in
                                                  np.linspace(0.0, raw["time"]["t_end"] + 1, 9)))
