@@ -2,7 +2,7 @@
 
     python launch/validate_wavemaker.py --run         # three runs, d/20, about 10 min each on 2 cores
     python launch/validate_wavemaker.py --irregular   # irregular_flume, about 15 min on 2 cores
-    python launch/validate_wavemaker.py --lone        # 26 lone-wave runs, about 40 min on 2 cores
+    python launch/validate_wavemaker.py --lone [CASE] # 36 lone-wave runs, about 55 min on 2 cores
     python launch/validate_wavemaker.py --packet      # five packet-flume runs, 8-30 min each on one core
     python launch/validate_wavemaker.py               # docs/validation/wavemaker.md + figures
 
@@ -52,16 +52,20 @@ GAIN_WINDOW = 40.0  # s
 LONE = RUNS / "lone"
 LONE_WAVE = ["wavemaker.type=piston", "wavemaker.height=0.02", "wavemaker.period=0.8",
              "wavemaker.order=1", "time.t_end=30"]
+# the start of every case but the last two: the square lattice (the scene packs and settles)
+LATTICE = ["initial.packing=slopes", "initial.settle=0"]
 # realisations: paddles of 0.35-0.6 m, all beyond 2R = 0.32 m, so that no water sees their
 # back faces: only the ghosts' count, and so the summation order, differs (round-off)
 LONE_PADDLES = [0.35, 0.4, 0.45, 0.5, 0.6]
-LONE_CASES = {"base": ("the scene's settings", [], LONE_PADDLES),
-              "a0": ("alpha = 0", ["numerics.alpha=0"], LONE_PADDLES),
-              "wc0": ("wall contact off", ["numerics.wall_contact=0"], LONE_PADDLES),
-              "d2": ("delta = 0.2", ["numerics.delta=0.2"], LONE_PADDLES),
-              "c40": ("c0 = 40 m/s", ["physics.c0=40"], LONE_PADDLES),
+LONE_CASES = {"base": ("the square lattice", LATTICE, LONE_PADDLES),
+              "a0": ("alpha = 0", LATTICE + ["numerics.alpha=0"], LONE_PADDLES),
+              "wc0": ("wall contact off", LATTICE + ["numerics.wall_contact=0"], LONE_PADDLES),
+              "d2": ("delta = 0.2", LATTICE + ["numerics.delta=0.2"], LONE_PADDLES),
+              "c40": ("c0 = 40 m/s", LATTICE + ["physics.c0=40"], LONE_PADDLES),
               # under 2R: its back face's ghosts reach the water (psph check warns)
-              "p25": ("paddle 0.25 m thick (back-face ghosts in reach)", [], [0.25])}
+              "p25": ("paddle 0.25 m thick (back-face ghosts in reach)", LATTICE, [0.25]),
+              "packed": ("packed, not settled", ["initial.settle=0"], LONE_PADDLES),
+              "settled": ("packed and settled 20 s (the scene's start)", [], LONE_PADDLES)}
 LONE_GAUGES = np.round(np.arange(0.5, 4.51, 0.2), 2)
 LONE_WINDOW = (15.0, 30.0)  # s: after the front (c_g = 0.66 m/s) has passed 4.5 m
 
@@ -162,10 +166,12 @@ def lone_scene(thickness):
     return path
 
 
-def run_lone():
+def run_lone(tags=None):
     from psph.runner import run_scene
     paths = {}
     for tag, (_, sets, paddles) in LONE_CASES.items():
+        if tags and tag not in tags:
+            continue
         for th in paddles:
             if th not in paths:
                 paths[th] = lone_scene(th)
@@ -203,8 +209,8 @@ def lone_report(previous=None):
             results.setdefault(tag, []).append({
                 "paddle": th, "kappa": fit["kappa"], "gamma": fit["gamma"],
                 "viscous": 2.0 * nu * k * k, "a0": fit["a0"], "wall_s": summ["wall_s"]})
-    if not results and previous:
-        results = previous
+    for tag, rows in (previous or {}).items():  # cases not run here keep the last table's
+        results.setdefault(tag, rows)
     lines = ["## A lone short wave: decay along the flume", "",
              "irregular_flume with a regular first-order wave (T = 0.8 s, H = 0.02 m, 30 s), "
              "first harmonic at 21 gauges over 0.5-4.5 m, t = 15-30 s, fitted as "
@@ -533,7 +539,8 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--run", action="store_true", help="the three absorption runs")
     ap.add_argument("--irregular", action="store_true", help="the irregular sea's run")
-    ap.add_argument("--lone", action="store_true", help="the lone wave's 26 runs")
+    ap.add_argument("--lone", nargs="*", metavar="CASE", choices=list(LONE_CASES),
+                    help="the lone wave's runs (all 36 without a CASE)")
     ap.add_argument("--packet", nargs="*", metavar="NAME", choices=list(PACKET_CASES),
                     help="the packet flume's runs (all five without a NAME)")
     args = ap.parse_args()
@@ -541,8 +548,8 @@ def main():
         run()
     if args.irregular:
         run_irregular()
-    if args.lone:
-        run_lone()
+    if args.lone is not None:
+        run_lone(args.lone)
     if args.packet is not None:
         run_packet(args.packet)
     report()

@@ -253,6 +253,14 @@ SCHEMA = {
         "mode": (_num(1, integer=True), 1, "", "standing_wave: mode n, k = n pi / tank length"),
         "tank": (_interval, None, "m", "standing_wave: [x0, x1] of the tank (default: the fluid's extent)"),
         "omega": (_num(), 0.0, "1/s", "rotation: angular velocity of a rigid rotation about the fluid's centroid"),
+        "packing": (_choice("slopes", "all"), "slopes", "",
+                    "hydrostatic: slopes, the fill is packed only within 2R of slanted faces; "
+                    "all, every particle is moved off the lattice as its id dictates and the "
+                    "whole fill packed, an isotropic start for waves (docs/model.md, Solid "
+                    "walls, item 7)"),
+        "settle": (_num(0.0), 0.0, "s", "hydrostatic: still-water dynamics run before t = 0 "
+                                        "with the wavemaker held, then every velocity set to "
+                                        "0 (with packing = 'all': the packed fill settles)"),
     },
     "wavemaker": {
         "type": (_choice("none", "piston", "file", "irregular"), "none", "",
@@ -446,6 +454,15 @@ def resolve(raw):
     dup = {n for n in names if names.count(n) > 1}
     if dup:
         raise SceneError(f"gauge.name: duplicate gauge names {sorted(dup)}")
+    ini = scene["initial"]
+    if ini["packing"] == "all" and ini["type"] != "hydrostatic":
+        raise SceneError(f"initial.packing = 'all': only with initial.type = 'hydrostatic' "
+                         f"(a packed fill starts at rest); allowed: 'slopes' for type "
+                         f"{ini['type']!r}")
+    if ini["settle"] > 0 and ini["type"] != "hydrostatic":
+        raise SceneError(f"initial.settle = {ini['settle']!r}: only with initial.type = "
+                         f"'hydrostatic' (still water settles); allowed: 0 for type "
+                         f"{ini['type']!r}")
     wm = scene["wavemaker"]
     if wm["type"] in ("piston", "file", "irregular"):
         names = [s_["name"] for s_ in scene["solid"]]

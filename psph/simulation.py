@@ -22,7 +22,7 @@ from .gauges import Gauges
 from .initial import initial_state
 from .kernels.kernel import SUPPORTS, W_array, support_radius
 from .kernels.neighbours import SKIN, bin_particles
-from .packing import pack_fill
+from .packing import jitter, pack_fill, settle
 from .parallel.decomposition import balanced_cuts, imbalance, slab_bounds, uniform_cuts
 from .parallel.halo import SlabNeighbours
 from .parallel.reducer import Reducer, world
@@ -56,7 +56,8 @@ _HASH_NEUTRAL = {("wavemaker", "gain"): 1.0, ("wavemaker", "second_order"): "mad
                  ("wavemaker", "absorption_gauge"): "", ("wavemaker", "hs"): 0.0,
                  ("wavemaker", "tp"): 0.0, ("wavemaker", "gamma"): 3.3, ("wavemaker", "seed"): 0,
                  ("wavemaker", "components"): 200, ("numerics", "ghost_volume"): "pressure",
-                 ("numerics", "hy_blend"): "pair"}
+                 ("numerics", "hy_blend"): "pair", ("initial", "packing"): "slopes",
+                 ("initial", "settle"): 0.0}
 
 
 def scene_hash(scene):
@@ -311,16 +312,20 @@ class Simulation:
             self._check_slab_widths(cuts)
             self._build_local()
             slanted = self.boundaries.slanted
+            everywhere = scene["initial"]["packing"] == "all"
             # a fill meets a slope as a staircase: give back its missing water and pack it
-            packing = len(slanted) > 0 and scene["initial"]["type"] == "hydrostatic"
+            packing = ((len(slanted) > 0 or everywhere)
+                       and scene["initial"]["type"] == "hydrostatic")
             fill = geometry.fluid_particles(self.regions, self.solids, self.dx,
                                             surfaces=self.region_surfaces,
                                             window=(self.slabs.lo, self.slabs.hi),
-                                            complete=packing)
+                                            complete=len(slanted) > 0 and packing)
             if self.reducer.sum(len(fill["x"])) == 0:
                 raise SimulationError("the fluid regions contain no particle at this dx")
+            if everywhere:
+                jitter(fill, self.dx, self.boundaries.segments)
             if packing:
-                self.pack_iterations = pack_fill(self, fill, slanted)
+                self.pack_iterations = pack_fill(self, fill, slanted, everywhere=everywhere)
             start = initial_state(scene, fill, self.reducer, self.c0)
             self.state = ParticleState(fill["id"], x=fill["x"], **start,
                                        beta=self._beta_at(fill["x"], start["z"]))
@@ -344,6 +349,11 @@ class Simulation:
             lambda r: W_array(r, self.h, self.kernel)))
         self.last_sample = self.gauges.empty_sample()
         self.next_gauge = None  # time of the next gauge sample, kept by run_loop
+        self.settle_steps, self.settle_s = 0, 0.0
+        if restart is None and scene["initial"]["settle"] > 0:
+            t_wall = time.perf_counter()
+            self.settle_steps = settle(self, scene["initial"]["settle"])
+            self.settle_s = time.perf_counter() - t_wall
         self.slabs.plan(self.x)
 
     def _beta_at(self, x, z):

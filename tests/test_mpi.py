@@ -241,3 +241,20 @@ def test_packed_slope_same_on_n_ranks(tmp, ranks, cuts):
                     extra=kernel + (f"parallel.cuts={cuts}", "parallel.rebalance_every=0"))
     assert len(one["x"]) == 1200  # the region's 0.75 m^2 at dx = 0.025 m
     _same(one, many)
+
+
+def test_fill_packed_everywhere_and_settled_same_on_two_ranks(tmp):
+    """``initial.packing = "all"`` and ``initial.settle`` (docs/model.md, Solid walls, item
+    7): each particle's jitter is set by its global id, and the packing's shifts and the
+    settling's steps cross the slab face through the halo, so 1 and 2 ranks start from the
+    same particles and give the same state and gauges after 40 steps, within round-off
+    (Wendland's kernel, as for the packed slope above)."""
+    from psph.scene import as_raw, load, to_toml
+    scene = tmp / "hydrostatic_packed.toml"
+    scene.write_text(to_toml(as_raw(load("hydrostatic", ["initial.packing=all",
+                                                         "initial.settle=0.05"])[1])))
+    kernel = ("numerics.kernel=wendland", "numerics.h_over_dx=2")
+    one = _advance(tmp, scene, 1, steps=40, extra=kernel)
+    two = _advance(tmp, scene, 2, steps=40,
+                   extra=kernel + ("parallel.cuts=[0.45]", "parallel.rebalance_every=0"))
+    _same(one, two)

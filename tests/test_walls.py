@@ -241,7 +241,7 @@ def test_a_packed_fill_starts_at_rest_against_a_slope(run, monkeypatch):
     _, dist, _ = geometry.nearest_on_segments(sim.x, sim.z, sim.boundaries.segments)
     # (the hydrostatic start then compresses each column by up to g d / c0^2 = 1 %)
     assert dist.min() > 0.2 * sim.dx and sim.particles_inside_solids() == 0
-    monkeypatch.setattr(simulation, "pack_fill", lambda sim, fill, slanted: 0)
+    monkeypatch.setattr(simulation, "pack_fill", lambda sim, fill, slanted, everywhere=False: 0)
     raw = resolve(cases.slope_tank(run))
     staircase, _ = _near_slope_residual(Simulation(raw), run)
     assert packed < 0.15 < 0.5 < staircase, (packed, staircase)
@@ -473,3 +473,108 @@ def test_still_water_round_a_solid_drawn_inside_one_region_stays_at_rest(width_d
     assert r["wall_returns"] == 0 and r["inside"] == 0 and r["mass_drift"] < 1e-12
     assert r["umax"] < 0.05, r["umax"]
     assert np.abs(r["err"]).max() < 0.025, np.abs(r["err"]).max()
+
+
+def test_jitter_is_set_by_the_global_id_alone():
+    """The isotropic start's displacement of a particle is a function of its id, so a rank
+    holding any subset of the fill, in any order, moves its particles as one rank would; it
+    reaches +-JITTER dx, about uniformly, and leaves the particles near a face alone."""
+    from psph.packing import JITTER, jitter
+    n = 4000
+    ids = np.arange(n, dtype=np.int64)
+    x0 = 0.01 * (ids % 100) + 0.005
+    z0 = 0.01 * (ids // 100) + 0.005
+    fill = {"id": ids, "x": x0.copy(), "z": z0.copy(), "surface": np.full(n, 1.0)}
+    jitter(fill, 0.01, np.zeros((0, 2, 2)))
+    rows = np.random.default_rng(1).permutation(n)[: n // 3]
+    part = {"id": ids[rows], "x": x0[rows].copy(), "z": z0[rows].copy(),
+            "surface": np.full(len(rows), 1.0)}
+    jitter(part, 0.01, np.zeros((0, 2, 2)))
+    assert np.array_equal(part["x"], fill["x"][rows]) and np.array_equal(part["z"], fill["z"][rows])
+    sx, sz = (fill["x"] - x0) / 0.01, (fill["z"] - z0) / 0.01
+    assert np.abs(sx).max() <= JITTER and np.abs(sz).max() <= JITTER
+    assert abs(np.std(sx) - JITTER / np.sqrt(3)) < 0.01 and abs(np.corrcoef(sx, sz)[0, 1]) < 0.05
+    wall = np.array([[[0.0, 0.001], [1.0, 0.001]]])  # 0.4 dx below the first row
+    near = {"id": ids, "x": x0.copy(), "z": z0.copy(), "surface": np.full(n, 1.0)}
+    jitter(near, 0.01, wall)
+    moved = (near["x"] != x0) | (near["z"] != z0)
+    assert (near["z"][moved] - 0.001).min() >= 0.003 and 10 < (~moved[:100]).sum() < 90
+
+
+def test_a_fill_packed_everywhere_starts_off_the_lattice_and_at_rest():
+    """``initial.packing = "all"``: the hydrostatic tank's fill leaves the square lattice
+    (nearest-neighbour spread 0.04 dx against 0.003 on the lattice, compressed by the
+    hydrostatic start), no particle nearer a wall than a fifth of a spacing, and it starts as
+    near rest as the lattice: the RMS acceleration at t = 0 (0.064 g; the lattice's 0.062 g,
+    from the free surface's truncated support) within 1.25 times the lattice's."""
+    from psph import geometry
+    from psph.analysis import lattice_disorder
+    from psph.scene import load
+    out = {}
+    for packing in ("slopes", "all"):
+        sim = Simulation(load("hydrostatic", [f"initial.packing={packing}"])[1])
+        state = (sim.x, sim.z, sim.u, sim.w, sim.rho)
+        k = sim.rates(*state, sim.sources(*state))
+        _, dist, _ = geometry.nearest_on_segments(sim.x, sim.z, sim.boundaries.segments)
+        out[packing] = {"disorder": lattice_disorder(sim.x, sim.z, sim.dx),
+                        "a_rms": float(np.sqrt(np.mean(k.u ** 2 + k.w ** 2)) / 9.81),
+                        "wall": float(dist.min() / sim.dx), "iterations": sim.pack_iterations,
+                        "inside": sim.particles_inside_solids()}
+    assert out["slopes"]["iterations"] == 0 and out["slopes"]["disorder"] < 0.01, out
+    assert out["all"]["iterations"] > 0 and out["all"]["disorder"] > 0.02, out
+    assert out["all"]["wall"] > 0.2 and out["all"]["inside"] == 0, out
+    assert out["all"]["a_rms"] < 1.25 * out["slopes"]["a_rms"], out
+
+
+def test_packing_everywhere_and_settling_are_refused_for_a_moving_start():
+    from psph.scene import SceneError, load
+    with pytest.raises(SceneError, match=r"initial.packing = 'all': only with initial.type"):
+        load("standing_wave", ["initial.packing=all"])
+    with pytest.raises(SceneError, match=r"initial.settle = 1.0: only with initial.type"):
+        load("standing_wave", ["initial.settle=1"])
+
+
+def test_settling_runs_still_water_before_t0_with_the_paddle_held():
+    """``initial.settle``: the packed fill of a piston flume moves during the settling (the
+    paddle held at X(0), no particle into it), and the run then starts at t = 0, step 0,
+    every velocity 0, from the settled positions."""
+    from psph.scene import load
+    sets = ["numerics.dx=0.08", "time.t_end=1"]
+    packed = Simulation(load("irregular_flume", sets + ["initial.settle=0"])[1])
+    settled = Simulation(load("irregular_flume", sets + ["initial.settle=0.3"])[1])
+    assert settled.settle_steps > 20 and settled.t == 0.0 and settled.step_count == 0
+    assert np.all(settled.u == 0.0) and np.all(settled.w == 0.0)
+    assert settled.piston_x == 0.0 and settled.particles_inside_solids() == 0
+    order = np.argsort(settled.id)
+    assert np.array_equal(settled.id[order], np.sort(packed.id))
+    moved = np.hypot(settled.x[order] - packed.x[np.argsort(packed.id)],
+                     settled.z[order] - packed.z[np.argsort(packed.id)])
+    assert 1e-4 * settled.dx < np.median(moved) < 0.5 * settled.dx, np.median(moved)
+    run_loop(settled, 0.2)
+    assert 0.2 - 1e-9 < settled.t and settled.step_count > 0
+
+
+@pytest.mark.slow
+def test_a_packed_start_damps_a_lone_short_wave_less():
+    """A regular 0.8 s wave (H = 0.02 m, d = 0.4 m, dx = d/10) along irregular_flume: on the
+    square lattice its first harmonic decays along 0.5-4.5 m at gamma = 0.135 1/s over
+    t = 15-30 s (docs/validation/wavemaker.md, Packing: the five-realisation mean is 0.139 +-
+    0.004), on a packed start at 0.080.  Asserted: the packed start's rate below 0.8 of the
+    lattice's, a gap of more than ten times the realisations' spread."""
+    from psph.analysis import spatial_decay
+    from psph.scene import as_raw, load
+    gauges = np.round(np.arange(0.5, 4.51, 0.5), 2)
+    gamma = {}
+    for packing in ("slopes", "all"):
+        raw = as_raw(load("irregular_flume", ["wavemaker.type=piston", "wavemaker.height=0.02",
+                                              "wavemaker.period=0.8", "wavemaker.order=1",
+                                              "time.t_end=30", f"initial.packing={packing}"])[1])
+        raw["gauge"] = [{"type": "wave", "name": f"g{x:.1f}", "x": float(x)} for x in gauges]
+        sim = Simulation(resolve(raw))
+        rows = []
+        run_loop(sim, 30.0, on_gauges=lambda t, p: rows.append((t, *sim.eta_sample)),
+                 gauge_dt=0.04)
+        a = np.array(rows)
+        sel = a[:, 0] >= 15.0
+        gamma[packing] = spatial_decay(a[sel, 0], list(a[sel, 1:].T), gauges, 0.8, 0.4)["gamma"]
+    assert gamma["all"] < 0.8 * gamma["slopes"], gamma
