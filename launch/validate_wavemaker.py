@@ -2,8 +2,9 @@
 
     python launch/validate_wavemaker.py --run         # three runs, d/20, about 10 min each on 2 cores
     python launch/validate_wavemaker.py --irregular   # irregular_flume, about 15 min on 2 cores
-    python launch/validate_wavemaker.py --lone [CASE] # 36 lone-wave runs, about 55 min on 2 cores
-    python launch/validate_wavemaker.py --packet      # five packet-flume runs, 8-30 min each on one core
+    python launch/validate_wavemaker.py --lone [CASE] # 43 lone-wave runs, about 75 min on 2 cores
+    python launch/validate_wavemaker.py --packet      # six packet-flume runs, 8-30 min each on one core
+    python launch/validate_wavemaker.py --trains      # two lone-wave trains, 5 min on one core
     python launch/validate_wavemaker.py               # docs/validation/wavemaker.md + figures
 
 Absorption: the shipped vertical_breakwater_small at d/20 with t_end = 40 T and wave gauges
@@ -52,7 +53,7 @@ GAIN_WINDOW = 40.0  # s
 LONE = RUNS / "lone"
 LONE_WAVE = ["wavemaker.type=piston", "wavemaker.height=0.02", "wavemaker.period=0.8",
              "wavemaker.order=1", "time.t_end=30"]
-# the start of every case but the last two: the square lattice (the scene packs and settles)
+# the start of the cases before the last four: the square lattice (the scene packs and settles)
 LATTICE = ["initial.packing=slopes", "initial.settle=0"]
 # realisations: paddles of 0.35-0.6 m, all beyond 2R = 0.32 m, so that no water sees their
 # back faces: only the ghosts' count, and so the summation order, differs (round-off)
@@ -64,8 +65,12 @@ LONE_CASES = {"base": ("the square lattice", LATTICE, LONE_PADDLES),
               "c40": ("c0 = 40 m/s", LATTICE + ["physics.c0=40"], LONE_PADDLES),
               # under 2R: its back face's ghosts reach the water (psph check warns)
               "p25": ("paddle 0.25 m thick (back-face ghosts in reach)", LATTICE, [0.25]),
+              "lattice_settled": ("the square lattice settled 20 s", ["initial.packing=slopes"],
+                                  [0.4, 0.5]),
               "packed": ("packed, not settled", ["initial.settle=0"], LONE_PADDLES),
-              "settled": ("packed and settled 20 s (the scene's start)", [], LONE_PADDLES)}
+              "settled": ("packed and settled 20 s", [], LONE_PADDLES),
+              "jittered_settled": ("moved off the lattice, not packed, settled 20 s",
+                                   ["initial.packing=jitter"], LONE_PADDLES)}
 LONE_GAUGES = np.round(np.arange(0.5, 4.51, 0.2), 2)
 LONE_WINDOW = (15.0, 30.0)  # s: after the front (c_g = 0.66 m/s) has passed 4.5 m
 
@@ -120,22 +125,26 @@ def run_irregular():
 
 
 PACKET = RUNS / "packet"
-# name: (label, absorption_gain or None for a rigid paddle, d/dx, [numerics] overrides); the
-# wall contact as in the other piston scenes (the paddle's foot lost particles without it)
-PACKET_CASES = {"rigid": ("rigid paddle, HY", None, 20, {}),
-                "rigid_an": ("rigid paddle, AN", None, 20, {"diffusion": "AN"}),
-                "gain1": ("absorbing, gain 1, HY", 1.0, 20, {}),
-                "gain085": ("absorbing, gain 0.85, HY", 0.85, 20, {}),
-                "rigid_d30": ("rigid paddle, HY, d/30", None, 30, {})}
+# name: (label, absorption_gain or None for a rigid paddle, d/dx, [numerics] overrides,
+# [initial] overrides); the wall contact as in the other piston scenes (the paddle's foot
+# lost particles without it)
+PACKET_CASES = {"rigid": ("rigid paddle, HY", None, 20, {}, {}),
+                "rigid_an": ("rigid paddle, AN", None, 20, {"diffusion": "AN"}, {}),
+                "gain1": ("absorbing, gain 1, HY", 1.0, 20, {}, {}),
+                "gain085": ("absorbing, gain 0.85, HY", 0.85, 20, {}, {}),
+                "rigid_d30": ("rigid paddle, HY, d/30", None, 30, {}, {}),
+                "rigid_settled": ("rigid paddle, HY, packed and settled 20 s", None, 20, {},
+                                  {"packing": "all", "settle": 20.0})}
 PACKET_CONTACT = 0.3
 
 
 def packet_scene(name):
     """The packet flume of PACKET_CASES[name] (psph.cases.packet_flume), written as a TOML."""
     from psph import cases
-    label, gain, n, over = PACKET_CASES[name]
+    label, gain, n, over, start = PACKET_CASES[name]
     raw = cases.packet_flume(name, n, absorption_gain=gain,
                              overrides={"wall_contact": PACKET_CONTACT, **over})
+    raw["initial"].update(start)
     PACKET.mkdir(parents=True, exist_ok=True)
     path = PACKET / f"{name}.toml"
     path.write_text(f"# {label}: the packet flume\n" + scenes.to_toml(raw))
@@ -182,6 +191,80 @@ def run_lone(tags=None):
                 print(f"{out.name}: completed, kept")
                 continue
             run_scene(str(path), out=str(out), overrides=over)
+
+
+TRAINS = RUNS / "trains"
+# two 30 s trains of the lone wave on the square lattice, the second sent 15 s after the
+# first has stopped, through the water the first one stirred (no initial packing)
+TRAIN_STARTS, TRAIN_LENGTH, TRAIN_END = (0.0, 45.0), 30.0, 75.0
+TRAIN_WINDOWS = ((10.0, 20.0), (15.0, 30.0))  # s after each train's start
+
+
+def trains_scene():
+    """irregular_flume on the square lattice, its paddle driven by a file of two lone-wave
+    trains (psph.waves.packet_trains), with the lone wave's gauges."""
+    from psph.waves import packet_trains
+    TRAINS.mkdir(parents=True, exist_ok=True)
+    t, x = packet_trains(0.02, 0.8, 0.4, TRAIN_STARTS, TRAIN_LENGTH, TRAIN_END + 1.0)
+    stroke = TRAINS / "stroke.csv"
+    stroke.write_text("t,x\n" + "".join(f"{a:.4f},{b:.9e}\n" for a, b in zip(t, x)))
+    raw = scenes.as_raw(scenes.load("irregular_flume", LATTICE)[1])
+    raw["gauge"] += [{"type": "wave", "name": f"g{v:.1f}", "x": float(v)} for v in LONE_GAUGES]
+    raw["wavemaker"] = {"type": "file", "solid": "paddle", "file": str(stroke)}
+    raw["time"]["t_end"] = TRAIN_END
+    path = TRAINS / "scene.toml"
+    path.write_text("# irregular_flume on the lattice, two lone-wave trains from a file\n"
+                    + scenes.to_toml(raw))
+    return path
+
+
+def run_trains():
+    from psph.runner import run_scene
+    path = trains_scene()
+    if _kept(TRAINS / "run", scenes.load(str(path))[1]):
+        print("trains: completed, kept")
+        return
+    run_scene(str(path), out=str(TRAINS / "run"))
+
+
+def trains_report(previous=None):
+    """The two trains' decay rates (markdown lines); results in the returned dict."""
+    results = previous or {}
+    run_dir = TRAINS / "run"
+    if (run_dir / "summary.json").exists():
+        summ = json.loads((run_dir / "summary.json").read_text())
+        if summ["status"] == "completed":
+            t, cols = analysis.read_gauges(run_dir / "gauges.csv")
+            results = {"wall_s": summ["wall_s"], "trains": []}
+            for t0 in TRAIN_STARTS:
+                row = {"start": t0}
+                for lo, hi in TRAIN_WINDOWS:
+                    sel = (t >= t0 + lo) & (t <= t0 + hi)
+                    fit = analysis.spatial_decay(
+                        t[sel], [cols[f"g{x:.1f}:eta"][sel] for x in LONE_GAUGES], LONE_GAUGES,
+                        0.8, 0.4)
+                    row[f"{lo:g}-{hi:g}"] = {"gamma": fit["gamma"],
+                                             "a_near": float(fit["amplitudes"][0]),
+                                             "a_far": float(fit["amplitudes"][-1])}
+                results["trains"].append(row)
+    if not results:
+        return [], results
+    head = " | ".join(f"gamma {lo:g}-{hi:g} s (1/s) | a at {LONE_GAUGES[0]:g} / {LONE_GAUGES[-1]:g} m (mm)"
+                      for lo, hi in TRAIN_WINDOWS)
+    lines = ["### Two trains: the second through stirred water", "",
+             f"The lone wave (above) on the square lattice as two {TRAIN_LENGTH:g} s trains "
+             f"from a paddle file (`psph.waves.packet_trains`), starting at "
+             f"{' and '.join(f'{v:g}' for v in TRAIN_STARTS)} s; each train's decay over its "
+             f"own windows, in seconds after its start. One run, {results['wall_s']:.0f} s.", "",
+             f"| train starts (s) | {head} |", "|---|" + "---|---|" * len(TRAIN_WINDOWS)]
+    for row in results["trains"]:
+        cells = []
+        for lo, hi in TRAIN_WINDOWS:
+            r = row[f"{lo:g}-{hi:g}"]
+            cells.append(f"{r['gamma']:.3f} | {1e3 * r['a_near']:.2f} / {1e3 * r['a_far']:.2f}")
+        lines.append(f"| {row['start']:g} | {' | '.join(cells)} |")
+    lines.append("")
+    return lines, results
 
 
 def lone_report(previous=None):
@@ -255,8 +338,8 @@ def packet_report(previous=None):
         if summ["status"] == "completed":
             res.update(cases.packet_budget(t, cols, summ["resolved_scene"]))
         results[name] = res
-    if not results and previous:
-        results = previous
+    for name, r in (previous or {}).items():  # cases not run here keep the last table's
+        results.setdefault(name, r)
     g = cases.PACKET_GAUGES
     lines = ["## A packet: what the paddle sends back", "",
              "`psph.cases.packet_flume`: the small breakwater's wave (H = 0.02 m, T = 0.8 s, "
@@ -273,7 +356,7 @@ def packet_report(previous=None):
              "| case | decay per m | K_wall seen | K_wall | K_paddle seen | K_paddle "
              "| paddle / wall | wall returns | run | wall s |",
              "|---|---|---|---|---|---|---|---|---|---|"]
-    for name, (label, _, _, _) in PACKET_CASES.items():
+    for name, (label, *_) in PACKET_CASES.items():
         r = results.get(name)
         if not r:
             continue
@@ -526,12 +609,14 @@ def report():
     reg_lines, reg = regular_report(plt, previous.get("absorption"))
     irr_lines, irr = irregular_report(plt, previous.get("irregular"))
     lone_lines, lone = lone_report(previous.get("lone"))
+    train_lines, trains = trains_report(previous.get("trains"))
     packet_lines, packet = packet_report(previous.get("packet"))
     (DOCS / "wavemaker.json").write_text(json.dumps({"absorption": reg, "irregular": irr,
-                                                     "lone": lone, "packet": packet},
+                                                     "lone": lone, "packet": packet,
+                                                     "trains": trains},
                                                     indent=2, sort_keys=True) + "\n")
-    write_generated_page(DOCS / "wavemaker.md", "\n".join(reg_lines + packet_lines
-                                                           + irr_lines + lone_lines))
+    write_generated_page(DOCS / "wavemaker.md", "\n".join(reg_lines + packet_lines + irr_lines
+                                                           + lone_lines + train_lines))
     print(f"wrote {DOCS / 'wavemaker.md'}")
 
 
@@ -540,9 +625,10 @@ def main():
     ap.add_argument("--run", action="store_true", help="the three absorption runs")
     ap.add_argument("--irregular", action="store_true", help="the irregular sea's run")
     ap.add_argument("--lone", nargs="*", metavar="CASE", choices=list(LONE_CASES),
-                    help="the lone wave's runs (all 36 without a CASE)")
+                    help="the lone wave's runs (all 43 without a CASE)")
+    ap.add_argument("--trains", action="store_true", help="the two lone-wave trains' run")
     ap.add_argument("--packet", nargs="*", metavar="NAME", choices=list(PACKET_CASES),
-                    help="the packet flume's runs (all five without a NAME)")
+                    help="the packet flume's runs (all six without a NAME)")
     args = ap.parse_args()
     if args.run:
         run()
@@ -552,6 +638,8 @@ def main():
         run_lone(args.lone)
     if args.packet is not None:
         run_packet(args.packet)
+    if args.trains:
+        run_trains()
     report()
 
 

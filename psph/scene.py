@@ -253,11 +253,11 @@ SCHEMA = {
         "mode": (_num(1, integer=True), 1, "", "standing_wave: mode n, k = n pi / tank length"),
         "tank": (_interval, None, "m", "standing_wave: [x0, x1] of the tank (default: the fluid's extent)"),
         "omega": (_num(), 0.0, "1/s", "rotation: angular velocity of a rigid rotation about the fluid's centroid"),
-        "packing": (_choice("slopes", "all"), "slopes", "",
+        "packing": (_choice("slopes", "jitter", "all"), "slopes", "",
                     "hydrostatic: slopes, the fill is packed only within 2R of slanted faces; "
-                    "all, every particle is moved off the lattice as its id dictates and the "
-                    "whole fill packed, an isotropic start for waves (docs/model.md, Solid "
-                    "walls, item 7)"),
+                    "jitter, every particle is also moved off the lattice as its id dictates; "
+                    "all, moved and then the whole fill packed (docs/model.md, Solid walls, "
+                    "item 7)"),
         "settle": (_num(0.0), 0.0, "s", "hydrostatic: still-water dynamics run before t = 0 "
                                         "with the wavemaker held, then every velocity set to "
                                         "0 (with packing = 'all': the packed fill settles)"),
@@ -455,8 +455,8 @@ def resolve(raw):
     if dup:
         raise SceneError(f"gauge.name: duplicate gauge names {sorted(dup)}")
     ini = scene["initial"]
-    if ini["packing"] == "all" and ini["type"] != "hydrostatic":
-        raise SceneError(f"initial.packing = 'all': only with initial.type = 'hydrostatic' "
+    if ini["packing"] != "slopes" and ini["type"] != "hydrostatic":
+        raise SceneError(f"initial.packing = {ini['packing']!r}: only with initial.type = 'hydrostatic' "
                          f"(a packed fill starts at rest); allowed: 'slopes' for type "
                          f"{ini['type']!r}")
     if ini["settle"] > 0 and ini["type"] != "hydrostatic":

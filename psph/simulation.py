@@ -313,6 +313,7 @@ class Simulation:
             self._build_local()
             slanted = self.boundaries.slanted
             everywhere = scene["initial"]["packing"] == "all"
+            moved = scene["initial"]["packing"] in ("all", "jitter")
             # a fill meets a slope as a staircase: give back its missing water and pack it
             packing = ((len(slanted) > 0 or everywhere)
                        and scene["initial"]["type"] == "hydrostatic")
@@ -322,7 +323,7 @@ class Simulation:
                                             complete=len(slanted) > 0 and packing)
             if self.reducer.sum(len(fill["x"])) == 0:
                 raise SimulationError("the fluid regions contain no particle at this dx")
-            if everywhere:
+            if moved:
                 jitter(fill, self.dx, self.boundaries.segments)
             if packing:
                 self.pack_iterations = pack_fill(self, fill, slanted, everywhere=everywhere)
@@ -330,7 +331,7 @@ class Simulation:
             self.state = ParticleState(fill["id"], x=fill["x"], **start,
                                        beta=self._beta_at(fill["x"], start["z"]))
             self.mass0 = self.reducer.sum(float(self.m.sum()))
-            if packing:  # packed particles may have crossed a slab face
+            if packing or moved:  # moved particles may have crossed a slab face
                 self.timer.reset()  # the packing's stages are set-up, not steps
                 self.migrate()
         else:

@@ -357,6 +357,17 @@ class PistonSignal:
         return ramped(t, self.t_ramp, f, df, d2f, self.duration)
 
 
+def packet_trains(H, T, h, starts, duration, t_end, dt=0.01, order=1, g=G):
+    """Samples (t, X) every ``dt`` over [0, t_end] of a stroke made of one packet of the
+    target wave (:class:`PistonSignal` with ``duration``) starting at each time of
+    ``starts``: the paddle rests between them.  For a ``wavemaker.type = "file"`` paddle,
+    whose spline then reproduces each packet to (5/384) dt^4 max|d4X/dt4|."""
+    signal = PistonSignal(H, T, h, order=order, g=g, duration=duration)
+    t = np.arange(0.0, t_end + 0.5 * dt, dt)
+    x = np.array([sum(signal(ti - t0)[0] for t0 in starts if ti >= t0) for ti in t])
+    return t, x
+
+
 class PistonFile:
     """A prescribed paddle displacement from samples (t_i, X_i): a natural cubic spline.
 

@@ -506,12 +506,13 @@ def test_a_fill_packed_everywhere_starts_off_the_lattice_and_at_rest():
     (nearest-neighbour spread 0.04 dx against 0.003 on the lattice, compressed by the
     hydrostatic start), no particle nearer a wall than a fifth of a spacing, and it starts as
     near rest as the lattice: the RMS acceleration at t = 0 (0.064 g; the lattice's 0.062 g,
-    from the free surface's truncated support) within 1.25 times the lattice's."""
+    from the free surface's truncated support) within 1.25 times the lattice's.  Moved and
+    not packed (``"jitter"``) it starts at 2.3 g: above 10 times the packed fill's."""
     from psph import geometry
     from psph.analysis import lattice_disorder
     from psph.scene import load
     out = {}
-    for packing in ("slopes", "all"):
+    for packing in ("slopes", "jitter", "all"):
         sim = Simulation(load("hydrostatic", [f"initial.packing={packing}"])[1])
         state = (sim.x, sim.z, sim.u, sim.w, sim.rho)
         k = sim.rates(*state, sim.sources(*state))
@@ -524,6 +525,8 @@ def test_a_fill_packed_everywhere_starts_off_the_lattice_and_at_rest():
     assert out["all"]["iterations"] > 0 and out["all"]["disorder"] > 0.02, out
     assert out["all"]["wall"] > 0.2 and out["all"]["inside"] == 0, out
     assert out["all"]["a_rms"] < 1.25 * out["slopes"]["a_rms"], out
+    assert out["jitter"]["iterations"] == 0 and out["jitter"]["disorder"] > 0.05, out
+    assert out["jitter"]["a_rms"] > 10 * out["all"]["a_rms"] and out["jitter"]["inside"] == 0, out
 
 
 def test_packing_everywhere_and_settling_are_refused_for_a_moving_start():
@@ -555,20 +558,22 @@ def test_settling_runs_still_water_before_t0_with_the_paddle_held():
 
 
 @pytest.mark.slow
-def test_a_packed_start_damps_a_lone_short_wave_less():
+def test_a_packed_and_settled_start_damps_a_lone_short_wave_less():
     """A regular 0.8 s wave (H = 0.02 m, d = 0.4 m, dx = d/10) along irregular_flume: on the
-    square lattice its first harmonic decays along 0.5-4.5 m at gamma = 0.135 1/s over
-    t = 15-30 s (docs/validation/wavemaker.md, Packing: the five-realisation mean is 0.139 +-
-    0.004), on a packed start at 0.080.  Asserted: the packed start's rate below 0.8 of the
-    lattice's, a gap of more than ten times the realisations' spread."""
+    square lattice its first harmonic decays along 0.5-4.5 m at gamma = 0.139 +- 0.004 1/s
+    over t = 15-30 s, on the scene's start (packed and settled 20 s) at 0.072 +- 0.006
+    (docs/validation/wavemaker.md, Packing: five realisations each, with 21 gauges; here
+    nine).  Asserted: the settled start's rate below 0.65 of the lattice's, where the
+    ensembles give 0.52 and their spreads 0.47-0.57."""
     from psph.analysis import spatial_decay
     from psph.scene import as_raw, load
     gauges = np.round(np.arange(0.5, 4.51, 0.5), 2)
+    wave = ["wavemaker.type=piston", "wavemaker.height=0.02", "wavemaker.period=0.8",
+            "wavemaker.order=1", "time.t_end=30"]
     gamma = {}
-    for packing in ("slopes", "all"):
-        raw = as_raw(load("irregular_flume", ["wavemaker.type=piston", "wavemaker.height=0.02",
-                                              "wavemaker.period=0.8", "wavemaker.order=1",
-                                              "time.t_end=30", f"initial.packing={packing}"])[1])
+    for start, sets in (("lattice", ["initial.packing=slopes", "initial.settle=0"]),
+                        ("settled", [])):
+        raw = as_raw(load("irregular_flume", wave + sets)[1])
         raw["gauge"] = [{"type": "wave", "name": f"g{x:.1f}", "x": float(x)} for x in gauges]
         sim = Simulation(resolve(raw))
         rows = []
@@ -576,5 +581,5 @@ def test_a_packed_start_damps_a_lone_short_wave_less():
                  gauge_dt=0.04)
         a = np.array(rows)
         sel = a[:, 0] >= 15.0
-        gamma[packing] = spatial_decay(a[sel, 0], list(a[sel, 1:].T), gauges, 0.8, 0.4)["gamma"]
-    assert gamma["all"] < 0.8 * gamma["slopes"], gamma
+        gamma[start] = spatial_decay(a[sel, 0], list(a[sel, 1:].T), gauges, 0.8, 0.4)["gamma"]
+    assert gamma["settled"] < 0.65 * gamma["lattice"], gamma

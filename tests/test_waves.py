@@ -222,3 +222,17 @@ def test_wave_gauge_harmonics_read_the_gauges_positions_not_their_names(tmp_path
     ph = [math.atan2(r["c1"][1], r["c1"][0]) for r in out]
     step = (ph[1] - ph[0]) % (2 * math.pi)
     assert step == pytest.approx((k * 0.75) % (2 * math.pi), abs=1e-6)
+
+
+def test_packet_trains_are_the_packet_repeated_with_rest_between():
+    """Each train is PistonSignal's packet delayed to its start (to the bit, since only one
+    is non-zero at a time here), and the paddle rests at 0 before, between and after."""
+    from psph.waves import PistonSignal, packet_trains
+    t, x = packet_trains(0.02, 0.8, 0.4, (0.0, 10.0), 4.0, 16.0)
+    one = PistonSignal(0.02, 0.8, 0.4, order=1, duration=4.0)
+    for t0 in (0.0, 10.0):
+        sel = (t >= t0) & (t < t0 + 6.0)
+        assert np.array_equal(x[sel], [one(v - t0)[0] for v in t[sel]])
+    rest = ((t > 4.8 + 1e-9) & (t < 10.0)) | (t > 14.8 + 1e-9)
+    assert rest.sum() > 100 and np.all(x[rest] == 0.0)
+    assert np.abs(x).max() > 0.5 * one.A1
