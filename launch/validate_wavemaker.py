@@ -2,7 +2,7 @@
 
     python launch/validate_wavemaker.py --run         # three runs, d/20, about 10 min each on 2 cores
     python launch/validate_wavemaker.py --irregular   # irregular_flume, about 15 min on 2 cores
-    python launch/validate_wavemaker.py --lone [CASE] # 43 lone-wave runs, about 75 min on 2 cores
+    python launch/validate_wavemaker.py --lone [CASE] # 45 lone-wave runs, about 80 min on 2 cores
     python launch/validate_wavemaker.py --packet      # six packet-flume runs, 8-30 min each on one core
     python launch/validate_wavemaker.py --trains      # two lone-wave trains, 5 min on one core
     python launch/validate_wavemaker.py               # docs/validation/wavemaker.md + figures
@@ -53,8 +53,10 @@ GAIN_WINDOW = 40.0  # s
 LONE = RUNS / "lone"
 LONE_WAVE = ["wavemaker.type=piston", "wavemaker.height=0.02", "wavemaker.period=0.8",
              "wavemaker.order=1", "time.t_end=30"]
-# the start of the cases before the last four: the square lattice (the scene packs and settles)
+# the start of the cases marked with it: the square lattice (the scene packs and settles)
 LATTICE = ["initial.packing=slopes", "initial.settle=0"]
+GAUSS = ["numerics.kernel=gaussian", "numerics.h_over_dx=1.3333333333333333",
+         "numerics.alpha=0.002"]
 # realisations: paddles of 0.35-0.6 m, all beyond 2R = 0.32 m, so that no water sees their
 # back faces: only the ghosts' count, and so the summation order, differs (round-off)
 LONE_PADDLES = [0.35, 0.4, 0.45, 0.5, 0.6]
@@ -70,7 +72,11 @@ LONE_CASES = {"base": ("the square lattice", LATTICE, LONE_PADDLES),
               "packed": ("packed, not settled", ["initial.settle=0"], LONE_PADDLES),
               "settled": ("packed and settled 20 s", [], LONE_PADDLES),
               "jittered_settled": ("moved off the lattice, not packed, settled 20 s",
-                                   ["initial.packing=jitter"], LONE_PADDLES)}
+                                   ["initial.packing=jitter"], LONE_PADDLES),
+              # the default kernel (the other flumes'), alpha scaled to keep nu
+              "gauss_lattice": ("Gaussian at h/dx = 4/3, the square lattice", GAUSS + LATTICE,
+                                [0.4]),
+              "gauss_settled": ("Gaussian at h/dx = 4/3, packed and settled 20 s", GAUSS, [0.4])}
 LONE_GAUGES = np.round(np.arange(0.5, 4.51, 0.2), 2)
 LONE_WINDOW = (15.0, 30.0)  # s: after the front (c_g = 0.66 m/s) has passed 4.5 m
 
@@ -625,7 +631,7 @@ def main():
     ap.add_argument("--run", action="store_true", help="the three absorption runs")
     ap.add_argument("--irregular", action="store_true", help="the irregular sea's run")
     ap.add_argument("--lone", nargs="*", metavar="CASE", choices=list(LONE_CASES),
-                    help="the lone wave's runs (all 43 without a CASE)")
+                    help="the lone wave's runs (all 45 without a CASE)")
     ap.add_argument("--trains", action="store_true", help="the two lone-wave trains' run")
     ap.add_argument("--packet", nargs="*", metavar="NAME", choices=list(PACKET_CASES),
                     help="the packet flume's runs (all six without a NAME)")
