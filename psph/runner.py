@@ -215,6 +215,9 @@ def _run(comm, path, scene, out_dir, threads, progress, restart=None):
     restart_state = None
     if restart is not None:
         restart_state = read_checkpoint(Path(restart) / "checkpoint.h5", comm, scene_hash(scene))
+    if rank == 0 and restart is None and scene["initial"]["settle"] > 0:
+        print(f"psph: settling {scene['initial']['settle']:g} s of still water before t = 0",
+              flush=True)
     sim = Simulation(scene, comm=comm, restart=restart_state)
     # the scene and the checkpoint are good: from here on the run writes files
     _on_rank0(comm, make_out_dir, out_dir)

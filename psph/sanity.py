@@ -320,6 +320,13 @@ def scene_warnings(scene, ranks=1):
                    f"the lattice does not hold (at 2, a still tank's particles creep into its "
                    f"walls); use numerics.kernel = 'wendland' at this h/dx, or h_over_dx <= "
                    f"{GAUSSIAN_MAX_H_OVER_DX:g}")
+    ini = scene["initial"]
+    if KERNELS[num["kernel"]] == GAUSSIAN and (ini["packing"] != "slopes" or ini["settle"] > 0):
+        out.append(f"initial.packing = {ini['packing']!r}, initial.settle = {ini['settle']:g} "
+                   f"with numerics.kernel = 'gaussian': a fill off the lattice damps waves "
+                   f"faster with the Gaussian (at h/dx = 4/3, a short wave 3 times, a packet "
+                   f"twice; docs/validation/wavemaker.md, Packing); the start was measured to "
+                   f"help with 'wendland' at h/dx = 2")
     for c in scene["structure"]:
         out += structures.hole_count_check(c, num["dx"])
     expected = max(phys["u_max"], math.sqrt(phys["g"] * scene["water"]["depth"]))

@@ -529,6 +529,24 @@ def test_a_fill_packed_everywhere_starts_off_the_lattice_and_at_rest():
     assert out["jitter"]["a_rms"] > 10 * out["all"]["a_rms"] and out["jitter"]["inside"] == 0, out
 
 
+def test_a_start_off_the_lattice_with_the_gaussian_is_warned_about():
+    """Off the lattice the Gaussian at h/dx = 4/3 damps waves faster (docs/validation/
+    wavemaker.md, Packing): ``psph check`` says so; with Wendland at h/dx = 2 it does not."""
+    from psph.sanity import scene_warnings
+    from psph.scene import load
+    gauss = ["numerics.kernel=gaussian", "numerics.h_over_dx=1.3333333333333333"]
+    said = [w for w in scene_warnings(load("irregular_flume", gauss)[1])
+            if w.startswith("initial.packing")]
+    assert len(said) == 1 and "'all'" in said[0] and "wendland" in said[0], said
+    assert not [w for w in scene_warnings(load("irregular_flume")[1])
+                if w.startswith("initial.packing")]
+    assert not [w for w in scene_warnings(load("irregular_flume", gauss + LATTICE_START)[1])
+                if w.startswith("initial.packing")]
+
+
+LATTICE_START = ["initial.packing=slopes", "initial.settle=0"]
+
+
 def test_packing_everywhere_and_settling_are_refused_for_a_moving_start():
     from psph.scene import SceneError, load
     with pytest.raises(SceneError, match=r"initial.packing = 'all': only with initial.type"):
