@@ -199,6 +199,13 @@ def run_lone(tags=None):
             run_scene(str(path), out=str(out), overrides=over)
 
 
+def _lone_fit(t, cols, t0, t1, period, depth):
+    """psph.analysis.spatial_decay of the lone-wave gauges' records over [t0, t1]."""
+    sel = (t >= t0) & (t <= t1)
+    return analysis.spatial_decay(t[sel], [cols[f"g{x:.1f}:eta"][sel] for x in LONE_GAUGES],
+                                  LONE_GAUGES, period, depth)
+
+
 TRAINS = RUNS / "trains"
 # two 30 s trains of the lone wave on the square lattice, the second sent 15 s after the
 # first has stopped, through the water the first one stirred (no initial packing)
@@ -245,10 +252,7 @@ def trains_report(previous=None):
             for t0 in TRAIN_STARTS:
                 row = {"start": t0}
                 for lo, hi in TRAIN_WINDOWS:
-                    sel = (t >= t0 + lo) & (t <= t0 + hi)
-                    fit = analysis.spatial_decay(
-                        t[sel], [cols[f"g{x:.1f}:eta"][sel] for x in LONE_GAUGES], LONE_GAUGES,
-                        0.8, 0.4)
+                    fit = _lone_fit(t, cols, t0 + lo, t0 + hi, 0.8, 0.4)
                     row[f"{lo:g}-{hi:g}"] = {"gamma": fit["gamma"],
                                              "a_near": float(fit["amplitudes"][0]),
                                              "a_far": float(fit["amplitudes"][-1])}
@@ -290,9 +294,7 @@ def lone_report(previous=None):
             sc = summ["resolved_scene"]
             T, d = sc["wavemaker"]["period"], sc["water"]["depth"]
             t, cols = analysis.read_gauges(run_dir / "gauges.csv")
-            sel = (t >= LONE_WINDOW[0]) & (t <= LONE_WINDOW[1])
-            fit = analysis.spatial_decay(t[sel], [cols[f"g{x:.1f}:eta"][sel] for x in LONE_GAUGES],
-                                         LONE_GAUGES, T, d)
+            fit = _lone_fit(t, cols, *LONE_WINDOW, T, d)
             nu = analysis.artificial_viscosity(sc, summ["c0"])
             k = wavenumber(T, d)
             results.setdefault(tag, []).append({
