@@ -321,9 +321,9 @@ def scene_warnings(scene, ranks=1):
                    f"walls); use numerics.kernel = 'wendland' at this h/dx, or h_over_dx <= "
                    f"{GAUSSIAN_MAX_H_OVER_DX:g}")
     ini = scene["initial"]
-    if KERNELS[num["kernel"]] == GAUSSIAN and (ini["packing"] != "slopes" or ini["settle"] > 0):
-        out.append(f"initial.packing = {ini['packing']!r}, initial.settle = {ini['settle']:g} "
-                   f"with numerics.kernel = 'gaussian': a fill off the lattice damps waves "
+    if KERNELS[num["kernel"]] == GAUSSIAN and ini["packing"] != "slopes":
+        out.append(f"initial.packing = {ini['packing']!r} with numerics.kernel = 'gaussian': "
+                   f"a fill off the lattice damps waves "
                    f"faster with the Gaussian (at h/dx = 4/3, a short wave 3 times, a packet "
                    f"twice; docs/validation/wavemaker.md, Packing); the start was measured to "
                    f"help with 'wendland' at h/dx = 2")
