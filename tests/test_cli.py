@@ -108,9 +108,10 @@ def test_delta_an_outside_eq17_range_is_warned():
 
 def test_every_shipped_scene_loads_and_builds_its_state():
     """Each scene of psph/scenes resolves and its initial particles and ghosts are built
-    (a scene edited into an error fails here, not an hour into a validation run)."""
+    (a scene edited into an error fails here, not an hour into a validation run).  Without
+    the settling (``initial.settle``): it runs the dynamics, which this test is not about."""
     from psph import scene as S
     from psph.simulation import Simulation
     for name in S.shipped_scenes():
-        sim = Simulation(S.load(name)[1])
+        sim = Simulation(S.load(name, ["initial.settle=0"])[1])
         assert len(sim.x) > 0 and np.all(np.isfinite(sim.rho)), name
