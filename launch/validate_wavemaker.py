@@ -90,6 +90,16 @@ def _kept(run_dir, resolved):
     return summ["status"] == "completed" and summ["resolved_scene"] == resolved
 
 
+def _run_unless_kept(scene, out, overrides=(), label=None):
+    """Run ``scene`` (a shipped name or a path) with ``overrides`` into ``out``, unless
+    ``out`` already holds a completed run of the same resolved scene."""
+    from psph.runner import run_scene
+    if _kept(out, scenes.load(str(scene), list(overrides))[1]):
+        print(f"{label or Path(out).name}: completed, kept")
+        return
+    run_scene(str(scene), out=str(out), overrides=list(overrides))
+
+
 def scene_file():
     """The derived scene: the small breakwater with the wavemaker gauges added."""
     _, sc = scenes.load("vertical_breakwater_small")
@@ -113,21 +123,13 @@ def scene_file():
 
 
 def run():
-    from psph.runner import run_scene
     path = scene_file()
     for name, sets in CASES.items():
-        if _kept(RUNS / name, scenes.load(str(path), sets)[1]):
-            print(f"{name}: completed, kept")
-            continue
-        run_scene(str(path), out=str(RUNS / name), overrides=sets)
+        _run_unless_kept(path, RUNS / name, sets)
 
 
 def run_irregular():
-    from psph.runner import run_scene
-    if _kept(IRREGULAR, scenes.load("irregular_flume")[1]):
-        print("irregular: completed, kept")
-        return
-    run_scene("irregular_flume", out=str(IRREGULAR))
+    _run_unless_kept("irregular_flume", IRREGULAR)
 
 
 PACKET = RUNS / "packet"
@@ -158,13 +160,8 @@ def packet_scene(name):
 
 
 def run_packet(names):
-    from psph.runner import run_scene
     for name in names or PACKET_CASES:
-        path = packet_scene(name)
-        if _kept(PACKET / name, scenes.load(str(path))[1]):
-            print(f"packet {name}: completed, kept")
-            continue
-        run_scene(str(path), out=str(PACKET / name))
+        _run_unless_kept(packet_scene(name), PACKET / name, label=f"packet {name}")
 
 
 def lone_scene(thickness):
@@ -182,7 +179,6 @@ def lone_scene(thickness):
 
 
 def run_lone(tags=None):
-    from psph.runner import run_scene
     paths = {}
     for tag, (_, sets, paddles) in LONE_CASES.items():
         if tags and tag not in tags:
@@ -190,13 +186,7 @@ def run_lone(tags=None):
         for th in paddles:
             if th not in paths:
                 paths[th] = lone_scene(th)
-            path = paths[th]
-            out = LONE / f"{tag}_{round(th * 100)}"
-            over = LONE_WAVE + sets
-            if _kept(out, scenes.load(str(path), over)[1]):
-                print(f"{out.name}: completed, kept")
-                continue
-            run_scene(str(path), out=str(out), overrides=over)
+            _run_unless_kept(paths[th], LONE / f"{tag}_{round(th * 100)}", LONE_WAVE + sets)
 
 
 def _lone_fit(t, cols, t0, t1, period, depth):
@@ -232,12 +222,7 @@ def trains_scene():
 
 
 def run_trains():
-    from psph.runner import run_scene
-    path = trains_scene()
-    if _kept(TRAINS / "run", scenes.load(str(path))[1]):
-        print("trains: completed, kept")
-        return
-    run_scene(str(path), out=str(TRAINS / "run"))
+    _run_unless_kept(trains_scene(), TRAINS / "run", label="trains")
 
 
 def trains_report(previous=None):
