@@ -312,15 +312,16 @@ class Simulation:
             self._check_slab_widths(cuts)
             self._build_local()
             slanted = self.boundaries.slanted
+            # a fill meets a slope as a staircase: give back its missing water and pack it
+            slopes = len(slanted) > 0 and scene["initial"]["type"] == "hydrostatic"
+            # "jitter" and "all" are refused for any other start (psph.scene.resolve)
             everywhere = scene["initial"]["packing"] == "all"
             moved = scene["initial"]["packing"] in ("all", "jitter")
-            # a fill meets a slope as a staircase: give back its missing water and pack it
-            packing = ((len(slanted) > 0 or everywhere)
-                       and scene["initial"]["type"] == "hydrostatic")
+            packing = slopes or everywhere
             fill = geometry.fluid_particles(self.regions, self.solids, self.dx,
                                             surfaces=self.region_surfaces,
                                             window=(self.slabs.lo, self.slabs.hi),
-                                            complete=len(slanted) > 0 and packing)
+                                            complete=slopes)
             if self.reducer.sum(len(fill["x"])) == 0:
                 raise SimulationError("the fluid regions contain no particle at this dx")
             if moved:
