@@ -457,7 +457,7 @@ def resolve(raw):
     ini = scene["initial"]
     if ini["packing"] != "slopes" and ini["type"] != "hydrostatic":
         raise SceneError(f"initial.packing = {ini['packing']!r}: only with initial.type = 'hydrostatic' "
-                         f"(a packed fill starts at rest); allowed: 'slopes' for type "
+                         f"(a fill moved off the lattice starts at rest); allowed: 'slopes' for type "
                          f"{ini['type']!r}")
     if ini["settle"] > 0 and ini["type"] != "hydrostatic":
         raise SceneError(f"initial.settle = {ini['settle']!r}: only with initial.type = "
