@@ -47,6 +47,7 @@ CONFIGS = {
     "cfl1": (1, ["numerics.cfl=1.0"], "time step"),
     "c0x2": (1, ["physics.u_max=6.86"], "sound speed (c0 doubled)"),
     "wendland": (1, ["numerics.kernel=wendland", "numerics.h_over_dx=2"], "kernel"),
+    "friction": (1, ["numerics.wall_friction=smooth"], "wall friction (smooth wall's log law)"),
 }
 #: the 0.6 m column in the 3.22 m tank (dam_break_large): name -> (ranks, --set overrides)
 LARGE = {f"large_H{n}" + ("_2ranks" if r > 1 else ""): (r, [f"numerics.dx={0.6 / n}"])
@@ -57,14 +58,19 @@ LARGE = {f"large_H{n}" + ("_2ranks" if r > 1 else ""): (r, [f"numerics.dx={0.6 /
 U_MAX = load("dam_break")[1]["physics"]["u_max"]
 REALISATIONS = 4
 WENDLAND = ["numerics.kernel=wendland", "numerics.h_over_dx=2"]
+FRICTION = ["numerics.wall_friction=smooth"]
 VARIANTS = {"contact0": ("kappa 0", ["numerics.wall_contact=0"]),
             "contact0.06": ("kappa 0.06 (the scene)", []),
             "contact0.3": ("kappa 0.3", ["numerics.wall_contact=0.3"]),
             "wendland": ("Wendland, h = 2 dx, kappa 0.06", WENDLAND),
             "wendland_H20": ("the same at H/20", WENDLAND + [f"numerics.dx={H / 20}"]),
-            "wendland_H80": ("the same at H/80", WENDLAND + [f"numerics.dx={H / 80}"])}
+            "wendland_H80": ("the same at H/80", WENDLAND + [f"numerics.dx={H / 80}"]),
+            "friction": ("the scene with wall friction", FRICTION),
+            "wendland_friction": ("Wendland, h = 2 dx, with wall friction", WENDLAND + FRICTION),
+            "wendland_friction_H80": ("the same at H/80",
+                                      WENDLAND + FRICTION + [f"numerics.dx={H / 80}"])}
 #: realisations of a variant other than REALISATIONS (an H/80 run costs six of H/40)
-VARIANT_REALISATIONS = {"wendland_H80": 2}
+VARIANT_REALISATIONS = {"wendland_H80": 2, "wendland_friction_H80": 2}
 ENSEMBLE = {v: [f"{v}_r{k}" for k in range(1, VARIANT_REALISATIONS.get(v, REALISATIONS) + 1)]
             for v in VARIANTS}
 ENSEMBLE_RUNS = {
@@ -227,7 +233,7 @@ def main():
     rows = {n: impact.run_metrics(RUNS / n) for n in every
             if (RUNS / n / "summary.json").exists() and (RUNS / n / "gauges.csv").exists()}
     (DOCS / "impact.json").write_text(json.dumps(rows, indent=1) + "\n")
-    shown = [n for n in ("base", "AN", "HY", "wendland", "H80") if n in rows]
+    shown = [n for n in ("base", "AN", "HY", "wendland", "friction", "H80") if n in rows]
     plots.impact_figure([RUNS / n for n in shown], shown, DOCS / "impact_sensors.png")
     write_generated_page(DOCS / "impact.md", page(rows))
     return 0

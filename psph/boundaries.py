@@ -61,11 +61,12 @@ class LocalWalls:
     ghost), ``beta`` (the renormalised-gradient weight, set by the simulation), ``owned``
     (ghosts inside the rank's slab), ``grid`` (``(xmin, zmin, ncx, ncz)``), ``cell`` and
     ``walls`` (``(wall_start, cell_faces, face_array, allow)`` for the kernels), ``contact``
-    (:class:`WallContact`, or None where the scene turns wall contact off).
+    (:class:`WallContact`, or None where the scene turns wall contact off), ``friction``
+    (:class:`WallFriction`, or None where the walls are free-slip).
     """
 
     def __init__(self, ghosts, moving, allow, rho0, slab, grid, cell, cell_tables, face_array,
-                 contact=None):
+                 contact=None, friction=None):
         self.ghosts = ghosts
         self.moving = moving
         self.ref = {k: ghosts[k][moving].copy() for k in ("x", "node_x", "anchor_x")}
@@ -81,6 +82,7 @@ class LocalWalls:
         self.cell = cell
         self.walls = tuple(cell_tables) + (face_array, allow)
         self.contact = contact
+        self.friction = friction
 
     def __len__(self):
         return len(self.ghosts["x"])
@@ -95,38 +97,65 @@ class LocalWalls:
                 self.ghosts[key][mv] = self.ref[key] + X
             self.uw[mv] = U
             self.awx[mv] = A
-        if self.contact is not None:
-            self.contact.move(X, U)
+        for near in (self.contact, self.friction):
+            if near is not None:
+                near.move(X, U)
 
 
-class WallContact:
-    """The faces as the wall contact force sees them on one rank (docs/model.md, Solid walls,
-    wall contact; :func:`psph.kernels.walls.contact_acceleration`).
+class NearFaces:
+    """The faces within reach of each cell of one rank's grid, moved with the piston: what
+    the wall contact and the wall friction read (docs/model.md, Solid walls).
 
-    ``start, faces`` (CSR: the faces within reach of each cell of the rank's grid),
-    ``segments`` float64[m, 4] (the faces now: the piston's displaced), ``normals``,
-    ``end_weight``, ``face_u, face_w`` (the faces' velocity), ``r0`` (reach) and the
-    spring and dashpot constants ``k_s``, ``k_d``.
+    ``start, faces`` (CSR: the faces within reach of each cell), ``segments`` float64[m, 4]
+    (the faces now: the piston's displaced), ``normals``, ``moving`` (the piston's faces)
+    and ``face_u, face_w`` (the faces' velocity).
     """
 
-    def __init__(self, start, faces, segments, normals, end_weight, moving, r0, k_s, k_d):
+    def __init__(self, start, faces, segments, normals, moving):
         self.start, self.faces = start, faces
         self.segments = segments.copy()
         self.rest = segments[moving].copy()
-        self.normals, self.end_weight, self.moving = normals, end_weight, moving
+        self.normals, self.moving = normals, moving
         self.face_u = np.zeros(len(segments))
         self.face_w = np.zeros(len(segments))
-        self.r0, self.k_s, self.k_d = r0, k_s, k_d
 
     def move(self, X, U):
         """The piston's faces displaced by X, moving at U."""
         self.segments[self.moving] = self.rest + np.array([X, 0.0, X, 0.0])
         self.face_u[self.moving] = U
 
+
+class WallContact(NearFaces):
+    """The wall contact force's faces and constants on one rank (docs/model.md, Solid walls,
+    wall contact; :func:`psph.kernels.walls.contact_acceleration`): :class:`NearFaces` with
+    ``end_weight``, the reach ``r0`` and the spring and dashpot constants ``k_s``, ``k_d``.
+    """
+
+    def __init__(self, start, faces, segments, normals, end_weight, moving, r0, k_s, k_d):
+        super().__init__(start, faces, segments, normals, moving)
+        self.end_weight = end_weight
+        self.r0, self.k_s, self.k_d = r0, k_s, k_d
+
     def snapshot(self):
         """The arguments of the kernel after the particle fields, frozen at this stage."""
         return (self.start, self.faces, self.segments.copy(), self.normals, self.end_weight,
                 self.face_u.copy(), self.face_w, self.r0, self.k_s, self.k_d)
+
+
+class WallFriction(NearFaces):
+    """The smooth-wall friction's faces and constants on one rank (docs/model.md, Solid
+    walls, wall friction; :func:`psph.kernels.walls.friction_acceleration`):
+    :class:`NearFaces` with the water's kinematic viscosity ``nu`` and the ``band`` over
+    which the wall's shear stress is spread."""
+
+    def __init__(self, start, faces, segments, normals, moving, nu, band):
+        super().__init__(start, faces, segments, normals, moving)
+        self.nu, self.band = nu, band
+
+    def snapshot(self):
+        """The arguments of the kernel after the particle fields, frozen at this stage."""
+        return (self.start, self.faces, self.segments.copy(), self.normals, self.face_u.copy(),
+                self.face_w, self.nu, self.band)
 
 
 class Boundaries:
@@ -252,7 +281,21 @@ class Boundaries:
         return WallContact(start, flat, self.face_array, np.ascontiguousarray(self.faces["n"]),
                            self.end_weights(), moving, r0, k_s, math.sqrt(2.0 * k_s / r0))
 
-    def local(self, window, slab, box, margin, cell, rho0, contact=None):
+    def wall_friction(self, grid, cell, nu, skin):
+        """The rank's :class:`WallFriction` for ``grid``, or None without faces.
+
+        The shear stress is spread over a band 2 dx deep (the first two layers of a
+        lattice); cells list the faces within the band + ``skin``."""
+        if len(self.faces["length"]) == 0:
+            return None
+        band = 2.0 * self.dx
+        start, flat = self.contact_faces(grid, cell, band + skin)
+        moving = np.zeros(len(self.faces["length"]), dtype=bool)
+        moving[self.n_fixed_faces:] = True
+        return WallFriction(start, flat, self.face_array, np.ascontiguousarray(self.faces["n"]),
+                            moving, nu, band)
+
+    def local(self, window, slab, box, margin, cell, rho0, contact=None, friction=None):
         """The walls of one rank (:class:`LocalWalls`).
 
         ``window``: the x-range whose ghosts the rank keeps; ``slab``: its own x-range;
@@ -260,7 +303,8 @@ class Boundaries:
         grid reaches (halo width + a cell).  The grid's cells lie on one lattice anchored at
         the box's corner, so that every rank lists the same tested faces for a cell and takes
         the same visibility decisions (the 1/2/3-rank equivalence).  ``contact``: ``(strength,
-        c0, skin)`` of :meth:`wall_contact`, or None for none.
+        c0, skin)`` of :meth:`wall_contact`, or None for none; ``friction``: ``(nu, skin)`` of
+        :meth:`wall_friction`, or None for a free-slip wall.
         """
         gh, moving, allow = self.ghosts(window)
         xa = max(box[0], slab[0] - margin)
@@ -268,8 +312,9 @@ class Boundaries:
         xb = min(box[1], slab[1] + margin)
         grid = grid_for(np.array([xa, xb]), np.array(box[2:]), cell)
         wc = self.wall_contact(grid, cell, *contact) if contact is not None else None
+        wf = self.wall_friction(grid, cell, *friction) if friction is not None else None
         return LocalWalls(gh, moving, allow, rho0, slab, grid, cell, self.cell_faces(grid, cell),
-                          self.face_array, wc)
+                          self.face_array, wc, wf)
 
     def cell_faces(self, grid, cell):
         """CSR tables of the tested faces within reach of each cell of ``grid``.

@@ -17,7 +17,7 @@ from .kernels.neighbours import (SKIN, bin_particles, cell_size, cells_near_flui
 from .kernels.rates import fluid_rates
 from .kernels.sources import (P, RATE_COLUMNS, RHO, ROWS, U, V, VX, VZ, W, X, Z, rate_sources,
                               sorted_sources)
-from .kernels.walls import contact_acceleration, fill_ghosts
+from .kernels.walls import contact_acceleration, fill_ghosts, friction_acceleration
 
 
 class Rates(NamedTuple):
@@ -62,6 +62,8 @@ class RightHandSide:
         self.eps_xsph = num["xsph"]
         self.wall_contact = num["wall_contact"]
         self.no_slip = num["wall_slip"] == "no"
+        self.wall_friction = num["wall_friction"] != "none"
+        self.nu = scene["physics"]["nu"]
         self.ghost_spacing_volume = num["ghost_volume"] == "spacing"
         self.formulation = num["diffusion"]
         self.mode = kdiff.FORMULATIONS[self.formulation]
@@ -156,6 +158,7 @@ class RightHandSide:
             "grid": walls.grid, "walls": walls.walls, "beta_halo": halo[6].copy(),
             "beta_ghost": walls.beta,
             "contact": walls.contact.snapshot() if walls.contact is not None else None,
+            "friction": walls.friction.snapshot() if walls.friction is not None else None,
             "fluid_p": self.c0 ** 2 * (pack[4] - self.rho0),
         }
         self.timer.lap("bin")
@@ -215,6 +218,8 @@ class RightHandSide:
         if s["contact"] is not None:
             self.contacts += contact_acceleration(x, z, u, w, s["cell_of"][:nf], *s["contact"],
                                                   ax, az)
+        if s["friction"] is not None:
+            friction_acceleration(x, z, u, w, s["cell_of"][:nf], *s["friction"], ax, az)
         if self.damping is not None:
             (x0, x1), sigma = self.damping
             f = np.clip((x - x0) / (x1 - x0), 0.0, 1.0)

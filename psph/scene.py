@@ -198,6 +198,9 @@ SCHEMA = {
         "g": (_num(0.0), 9.81, "m/s^2", "gravity, acting along -z"),
         "c0": (_num(0.0), 0.0, "m/s", "sound speed; 0 applies eq. 2: c0 = 10 max(u_max, sqrt(g d))"),
         "u_max": (_num(0.0), 0.0, "m/s", "expected largest flow speed for the c0 rule (wave celerity)"),
+        "nu": (_num(0.0, lo_open=True), 1.0e-6, "m^2/s",
+               "kinematic viscosity of the water, read by numerics.wall_friction's log law "
+               "only (the bulk's viscosity is the artificial one)"),
     },
     "numerics": {
         "dx": (_num(0.0, lo_open=True), REQUIRED, "m", "initial particle spacing; h = numerics.h_over_dx x dx"),
@@ -231,6 +234,12 @@ SCHEMA = {
                          "r0 = dx/4 of a face; 0 (the default) turns it off; the piston "
                          "scenes use 0.3, the dam breaks 0.06 (docs/model.md, Solid walls, "
                          "wall contact)"),
+        "wall_friction": (_choice("none", "smooth"), "none", "",
+                          "the walls' shear stress: none (free slip, the ghosts' mirror); "
+                          "smooth, a smooth wall's log law from each particle's tangential "
+                          "speed within 2 dx of a face and physics.nu, spread over that band; "
+                          "with wall_slip = 'free' only (docs/model.md, Solid walls, wall "
+                          "friction)"),
         "escape": (_choice("stop", "remove"), "stop", "",
                    "a fluid particle that leaves the flume's box: stop the run (the last "
                    "checkpoint is kept), or remove it and count it (summary.json escaped)"),
@@ -496,6 +505,11 @@ def resolve(raw):
                 raise SceneError(f"wavemaker.{key} = {wm[key]!r}: must be > 0 for an irregular sea")
     if wm["type"] == "file" and not wm["file"]:
         raise SceneError("wavemaker.file: required with wavemaker.type = 'file' (a file of t, X)")
+    num = scene["numerics"]
+    if num["wall_friction"] != "none" and num["wall_slip"] != "free":
+        raise SceneError(f"numerics.wall_friction = {num['wall_friction']!r}: only with "
+                         f"numerics.wall_slip = 'free' (a no-slip ghost already makes the wall's "
+                         f"shear); allowed: 'none' with wall_slip {num['wall_slip']!r}")
     dx = scene["numerics"]["dx"]
     for i, f in enumerate(scene["fluid"]):
         if f["type"] == "rectangle":

@@ -413,9 +413,10 @@ class Simulation:
         reach = ghost_reach(self.kernel, self.h)
         slab = (self.slabs.lo, self.slabs.hi)
         contact = (self.rhs.wall_contact, self.c0, SKIN * self.h)
+        friction = (self.rhs.nu, SKIN * self.h) if self.rhs.wall_friction else None
         self.local = self.boundaries.local((slab[0] - reach, slab[1] + reach), slab, self.box,
                                            self.halo_width + self.cell, self.cell, self.rho0,
-                                           contact=contact)
+                                           contact=contact, friction=friction)
         gh = self.local.ghosts
         self.local.beta = self._beta_at(gh["x"], gh["z"])
         self._move_bodies(self.t)

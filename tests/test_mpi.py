@@ -208,6 +208,19 @@ def test_wendland_kernel_same_on_two_ranks(tmp):
     assert one["beta"].max() == 1.0 and one["beta"].min() == 0.0
 
 
+def test_wall_friction_across_a_slab_face_same_on_two_ranks(tmp):
+    """The smooth wall's stress (numerics.wall_friction) on the slotted plate cut by a slab
+    face: each rank lists the faces near its cells on the shared lattice, so the flow along
+    the plate and through the slot gives the 1-rank particles and gauges after 60 steps."""
+    extra = ("numerics.wall_friction=smooth",)
+    one = _advance(tmp, SLOTTED, 1, steps=60, extra=extra)
+    two = _advance(tmp, SLOTTED, 2, steps=60,
+                   extra=extra + ("parallel.cuts=[0.515]", "parallel.rebalance_every=0"))
+    _same(one, two)
+    plain = _advance(tmp, SLOTTED, 1, steps=60)
+    assert np.abs(one["u"] - plain["u"]).max() > 1e-6  # the friction acted
+
+
 def test_wendland_slotted_plate_across_a_slab_face_same_on_two_ranks(tmp):
     """The thin-solid visibility with the compact kernel (tables reach 2R + dx with R = 2h):
     the slotted plate cut by a slab face gives the 1-rank particles and gauges after 40

@@ -377,6 +377,100 @@ def test_wall_contact_is_off_by_default():
     assert Simulation(resolve(cases.plate_tank(dx=0.02))).local.contact is None
 
 
+def test_friction_velocity_follows_the_law_of_the_wall():
+    """u_tau of a smooth wall: the viscous sublayer u+ = y+ up to y+ = 11, the log law
+    u+ = ln(y+) / kappa + B beyond, and none without motion."""
+    from psph.kernels.walls import KAPPA, LOG_B, Y_PLUS_SUBLAYER, friction_velocity
+    nu = 1e-6
+    assert friction_velocity(0.0, 0.004, nu) == 0.0
+    for ut, y in ((1e-3, 1e-3), (0.02, 0.004), (1.0, 0.004), (3.0, 0.00375), (5.0, 0.02)):
+        us = friction_velocity(ut, y, nu)
+        y_plus = y * us / nu
+        if y_plus <= Y_PLUS_SUBLAYER:
+            assert ut / us == pytest.approx(y_plus, rel=1e-12)
+        else:
+            assert ut / us == pytest.approx(np.log(y_plus) / KAPPA + LOG_B, rel=1e-9)
+    # water at 3 m/s with the first layer 3.75 mm off the wall (a dam break's front at
+    # H/40): y+ about 540 and the skin friction 2 (u_tau / u)^2 = 0.0047
+    us = friction_velocity(3.0, 0.00375, nu)
+    assert 500 < 0.00375 * us / nu < 600
+    assert 2 * (us / 3.0) ** 2 == pytest.approx(0.0047, abs=2e-4)
+
+
+def _friction_at(sim, px, pz, pu=0.0, pw=0.0):
+    """The wall friction acceleration at points (px, pz) moving at (pu, pw)."""
+    from psph.kernels.neighbours import query_cells
+    from psph.kernels.walls import friction_acceleration
+    xmin, zmin, ncx, ncz = sim.local.grid
+    px, pz = (np.ascontiguousarray(a) for a in np.broadcast_arrays(
+        np.atleast_1d(np.asarray(px, float)), np.atleast_1d(np.asarray(pz, float))))
+    cells = query_cells(px, pz, xmin, zmin, sim.local.cell, ncx, ncz)
+    ax, az = np.zeros(len(px)), np.zeros(len(px))
+    friction_acceleration(px, pz, np.full(len(px), pu), np.full(len(px), pw), cells,
+                          *sim.local.friction.snapshot(), ax, az)
+    return ax, az
+
+
+def test_wall_friction_opposes_sliding_within_two_layers_of_a_face():
+    """The smooth wall's stress (a plate 2 dx thick at x = 0.5-0.54 m in a tank): a particle
+    sliding along the floor at d = dx/2 and 3 dx/2 (a lattice's first two layers) feels
+    -u_tau^2 phi(d) along its motion, phi = (2 / band)(1 - d / band) with band = 2 dx, so
+    the two layers take 3/4 and 1/4 of the wall's stress (their phi dx sum to 1); none at
+    2.5 dx, none without motion or when moving along the normal, both faces in a corner."""
+    from psph.kernels.walls import friction_velocity
+    sc = cases.plate_tank(dx=0.02, left_level=0.4, right_level=0.25)
+    sc["numerics"]["wall_friction"] = "smooth"
+    sim = Simulation(resolve(sc))
+    f = sim.local.friction
+    dx, nu = sim.dx, f.nu
+    assert f.band == pytest.approx(2 * dx) and nu == 1e-6
+    d = np.array([0.5, 1.5, 2.5]) * dx
+    ax, az = _friction_at(sim, 0.3, d, pu=0.8)
+    expect = [-friction_velocity(0.8, max(di, 0.5 * dx), nu) ** 2 * (1 - di / (2 * dx)) / dx
+              for di in d[:2]]
+    assert ax[:2] == pytest.approx(expect, rel=1e-9) and ax[2] == 0.0
+    assert abs(ax[0] / ax[1]) > 3  # the first layer carries most of the stress
+    assert np.abs(az).max() < 1e-12 * abs(ax[0])
+    back, _ = _friction_at(sim, 0.3, d, pu=-0.8)
+    assert back == pytest.approx(-ax, rel=1e-12)
+    still = _friction_at(sim, 0.3, d)
+    normal = _friction_at(sim, 0.3, d, pw=0.5)
+    assert not np.any(still[0]) and not np.any(still[1])
+    assert not np.any(normal[0]) and not np.any(normal[1])
+    # sliding down the plate's left face, half a spacing from it, and in the corner of that
+    # face and the floor, moving diagonally: each face takes the part along it
+    ax, az = _friction_at(sim, 0.5 - 0.5 * dx, 0.3, pw=-0.8)
+    assert az[0] == pytest.approx(-expect[0], rel=1e-9) and abs(ax[0]) < 1e-12 * az[0]
+    ax, az = _friction_at(sim, 0.5 - 0.5 * dx, 0.5 * dx, pu=0.8, pw=-0.8)
+    assert ax[0] == pytest.approx(expect[0], rel=1e-9)
+    assert az[0] == pytest.approx(-expect[0], rel=1e-9)
+
+
+def test_wall_friction_is_off_by_default_and_refused_with_no_slip():
+    from psph.scene import SceneError
+    assert Simulation(resolve(cases.plate_tank(dx=0.02))).local.friction is None
+    sc = cases.plate_tank(dx=0.02)
+    sc["numerics"].update(wall_friction="smooth", wall_slip="no")
+    with pytest.raises(SceneError, match="numerics.wall_friction = 'smooth': only with "
+                                         "numerics.wall_slip = 'free'"):
+        resolve(sc)
+
+
+def test_wall_friction_slows_the_dam_break_s_front():
+    """The shipped dam break at H/20 to t = 0.4 s (t sqrt(g/H) = 2.3, before the wall): the
+    smooth wall's stress on the floor holds the front back by 1.5 % (measured; the front's
+    thin tip is all boundary layer), neither nothing nor a drag that stops it."""
+    from psph.scene import load
+    fronts = {}
+    for friction in ("none", "smooth"):
+        sim = Simulation(load("dam_break", ["numerics.dx=0.015",
+                                            f"numerics.wall_friction={friction}"])[1])
+        run_loop(sim, 0.4)
+        fronts[friction] = sim.x.max() - 0.6
+    ratio = fronts["smooth"] / fronts["none"]
+    assert 0.95 < ratio < 0.995, ratio
+
+
 @pytest.mark.slow
 def test_piston_holds_its_free_surface_corner_in_the_paper_s_flume(tmp_path):
     """The paper's vertical breakwater (9.5 s, 2 ranks, the shipped scene with its wall contact

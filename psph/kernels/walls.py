@@ -160,3 +160,91 @@ def contact_acceleration(x, z, u, w, cell_of, contact_start, contact_faces, face
         ax[i] += fx
         az[i] += fz
     return hits.sum()
+
+
+#: von Karman's constant and the smooth wall's log-law intercept B: u+ = ln(y+) / KAPPA + B
+#: (Pope 2000, Turbulent Flows, sec. 7.1.4)
+KAPPA = 0.41
+LOG_B = 5.2
+#: the y+ below which the viscous sublayer's u+ = y+ holds; where it meets the log law
+Y_PLUS_SUBLAYER = 11.0
+
+
+@njit(cache=True, inline="always")
+def friction_velocity(ut, y, nu):
+    """u_tau of a smooth wall for the tangential speed ``ut`` >= 0 at distance ``y`` from it:
+    the viscous sublayer's u_tau^2 = nu ut / y where that gives y+ = y u_tau / nu below
+    :data:`Y_PLUS_SUBLAYER`, else the log law ut / u_tau = ln(y u_tau / nu) / KAPPA + B
+    solved by Newton's method from the sublayer's value (at most 20 steps, to 1e-10)."""
+    if ut <= 0.0:
+        return 0.0
+    us = np.sqrt(nu * ut / y)
+    if y * us / nu <= Y_PLUS_SUBLAYER:
+        return us
+    # f(us) = us (ln(y us / nu) / KAPPA + B) - ut, increasing in us for y+ > e^(-KAPPA B)
+    for _ in range(20):
+        lg = np.log(y * us / nu) / KAPPA + LOG_B
+        step = (us * lg - ut) / (lg + 1.0 / KAPPA)
+        us -= step
+        if abs(step) <= 1e-10 * us:
+            break
+    return us
+
+
+@njit(parallel=True, cache=True)
+def friction_acceleration(x, z, u, w, cell_of, start, near_faces, faces, normals, face_u,
+                          face_w, nu, band, ax, az):
+    """Add a smooth wall's shear stress to ``ax, az`` (docs/model.md, Solid walls, wall
+    friction); returns how many particles felt it.
+
+    The ghosts make a wall free-slip; at a real wall the water slides over a boundary layer
+    far thinner than dx whose shear stress tau = rho u_tau^2 follows the log law of the
+    wall (:func:`friction_velocity`) from the tangential speed u_t = (u - u_f) . t of the
+    particle at distance d from the face (y = max(d, band / 4), the first layer's nominal
+    distance).  The stress is spread over the band 0 <= d < ``band`` with the weight
+    phi(d) = (2 / band) (1 - d / band), whose integral across the band is 1, so that the
+    particles next to a length L of wall, of mass rho L dd per depth dd, take the force
+    tau L between them:
+
+        a = -u_tau^2 phi(d) sign(u_t) t.
+
+    A face counts for a particle on its wet side whose foot lies inside it (0 < s < 1); a
+    particle in a corner feels both faces.  ``start, near_faces``: CSR of the faces within
+    reach of each cell (:meth:`psph.boundaries.Boundaries.contact_faces`); ``faces``
+    float64[m, 4] (the piston's displaced), ``normals`` float64[m, 2] (into the solid),
+    ``face_u, face_w`` the faces' velocity.
+    """
+    n = x.shape[0]
+    hits = np.zeros(n, dtype=np.int64)
+    y_min = 0.25 * band
+    for i in prange(n):
+        c = cell_of[i]
+        fx = 0.0
+        fz = 0.0
+        for k in range(start[c], start[c + 1]):
+            f = near_faces[k]
+            xa = faces[f, 0]
+            za = faces[f, 1]
+            tx = faces[f, 2] - xa
+            tz = faces[f, 3] - za
+            rx = x[i] - xa
+            rz = z[i] - za
+            length2 = tx * tx + tz * tz
+            s = (rx * tx + rz * tz) / max(length2, 1e-300)
+            d = -(rx * normals[f, 0] + rz * normals[f, 1])
+            if d <= 0.0 or d >= band or s <= 0.0 or s >= 1.0:
+                continue
+            inv = 1.0 / np.sqrt(length2)
+            tx *= inv
+            tz *= inv
+            ut = (u[i] - face_u[f]) * tx + (w[i] - face_w[f]) * tz
+            us = friction_velocity(abs(ut), max(d, y_min), nu)
+            a = us * us * (2.0 / band) * (1.0 - d / band)
+            if ut < 0.0:
+                a = -a
+            fx -= a * tx
+            fz -= a * tz
+            hits[i] = 1
+        ax[i] += fx
+        az[i] += fz
+    return hits.sum()
