@@ -181,11 +181,13 @@ def _pm(stat, fmt):
 def ensemble_section(rows):
     """The table of the realisations: mean +- std over each variant's runs."""
     exp_after = _f(rows.get("base", {}).get("mean_exp_after_hi"))
-    lines = ["## Realisations: the wall contact and the kernel", "",
+    lines = ["## Realisations: the wall contact, the kernel and the wall friction", "",
              "The shipped scene (`base`) at three wall-contact strengths kappa "
-             "(`numerics.wall_contact`; the scene's 0.06, none, and the piston flumes' 0.3) "
-             "and with the Wendland kernel at h = 2 dx (`numerics.kernel = \"wendland\"`, "
-             "`numerics.h_over_dx = 2`), several realisations each: the runs differ in c0 by "
+             "(`numerics.wall_contact`; the scene's 0.06, none, and the piston flumes' 0.3), "
+             "with the Wendland kernel at h = 2 dx (`numerics.kernel = \"wendland\"`, "
+             "`numerics.h_over_dx = 2`) and with the smooth wall's friction "
+             "(`numerics.wall_friction = \"smooth\"`), several realisations each: the runs "
+             "differ in c0 by "
              "parts in a million (`psph.impact.realisation_u_max`), which changes nothing of "
              "the model and gives another draw of the chaotic run-up. Mean +- standard "
              "deviation over the realisations; wall returns and particles removed (thrown out "
