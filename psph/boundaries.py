@@ -131,7 +131,7 @@ class WallContact(NearFaces):
     ``end_weight``, the reach ``r0`` and the spring and dashpot constants ``k_s``, ``k_d``.
     """
 
-    def __init__(self, start, faces, segments, normals, end_weight, moving, r0, k_s, k_d):
+    def __init__(self, start, faces, segments, normals, moving, end_weight, r0, k_s, k_d):
         super().__init__(start, faces, segments, normals, moving)
         self.end_weight = end_weight
         self.r0, self.k_s, self.k_d = r0, k_s, k_d
@@ -252,9 +252,10 @@ class Boundaries:
             out[:, col] = np.where((self.faces[key] < 0) | self.faces[sal], 0.5, 0.0)
         return out
 
-    def contact_faces(self, grid, cell, reach):
-        """CSR ``(start, faces)`` of the faces that come within ``reach`` of each cell of
-        ``grid``, the piston's over the whole of its stroke."""
+    def near_faces(self, grid, cell, reach):
+        """The arguments of :class:`NearFaces` for ``grid``: ``(start, faces)``, CSR of the
+        faces that come within ``reach`` of each cell (the piston's over the whole of its
+        stroke), the faces now, their normals and which of them are the piston's."""
         lists = [[] for _ in range(grid[2] * grid[3])]
         fa, fb = self.faces["a"], self.faces["b"]
         for f in range(len(self.faces["length"])):
@@ -262,7 +263,9 @@ class Boundaries:
             for c in _cells_near(grid, cell, np.minimum(fa[f], fb[f]) - reach,
                                  np.maximum(fa[f], fb[f]) + reach, (sweep, 0.0)):
                 lists[c].append(f)
-        return _csr(lists)
+        moving = np.zeros(len(self.faces["length"]), dtype=bool)
+        moving[self.n_fixed_faces:] = True
+        return (*_csr(lists), self.face_array, np.ascontiguousarray(self.faces["n"]), moving)
 
     def wall_contact(self, grid, cell, strength, c0, skin):
         """The rank's :class:`WallContact` for ``grid``, or None when ``strength`` is 0.
@@ -275,11 +278,8 @@ class Boundaries:
             return None
         r0 = 0.25 * self.dx
         k_s = strength * c0 * c0 / self.dx
-        start, flat = self.contact_faces(grid, cell, r0 + skin)
-        moving = np.zeros(len(self.faces["length"]), dtype=bool)
-        moving[self.n_fixed_faces:] = True
-        return WallContact(start, flat, self.face_array, np.ascontiguousarray(self.faces["n"]),
-                           self.end_weights(), moving, r0, k_s, math.sqrt(2.0 * k_s / r0))
+        return WallContact(*self.near_faces(grid, cell, r0 + skin), self.end_weights(), r0,
+                           k_s, math.sqrt(2.0 * k_s / r0))
 
     def wall_friction(self, grid, cell, nu, skin):
         """The rank's :class:`WallFriction` for ``grid``, or None without faces.
@@ -289,11 +289,7 @@ class Boundaries:
         if len(self.faces["length"]) == 0:
             return None
         band = 2.0 * self.dx
-        start, flat = self.contact_faces(grid, cell, band + skin)
-        moving = np.zeros(len(self.faces["length"]), dtype=bool)
-        moving[self.n_fixed_faces:] = True
-        return WallFriction(start, flat, self.face_array, np.ascontiguousarray(self.faces["n"]),
-                            moving, nu, band)
+        return WallFriction(*self.near_faces(grid, cell, band + skin), nu, band)
 
     def local(self, window, slab, box, margin, cell, rho0, contact=None, friction=None):
         """The walls of one rank (:class:`LocalWalls`).
