@@ -103,7 +103,7 @@ def contact_acceleration(x, z, u, w, cell_of, contact_start, contact_faces, face
     same law with d = -b, b its depth past the face, and e = -n: the spring goes on growing,
     k_s (1 + b/r0)^2, instead of letting go where only the ghosts are.
     ``contact_start[c] .. contact_start[c + 1]`` indexes ``contact_faces``, the
-    faces within reach of cell c (:meth:`psph.boundaries.Boundaries.contact_faces`);
+    faces within reach of cell c (:meth:`psph.boundaries.Boundaries.near_faces`);
     ``faces`` float64[m, 4] are the faces now (the piston displaced), ``normals`` float64[m,
     2], ``end_weight`` float64[m, 2] (end a, end b), ``face_u, face_w`` the faces' velocity.
     """
@@ -210,7 +210,7 @@ def friction_acceleration(x, z, u, w, cell_of, start, near_faces, faces, normals
 
     A face counts for a particle on its wet side whose foot lies inside it (0 < s < 1); a
     particle in a corner feels both faces.  ``start, near_faces``: CSR of the faces within
-    reach of each cell (:meth:`psph.boundaries.Boundaries.contact_faces`); ``faces``
+    reach of each cell (:meth:`psph.boundaries.Boundaries.near_faces`); ``faces``
     float64[m, 4] (the piston's displaced), ``normals`` float64[m, 2] (into the solid),
     ``face_u, face_w`` the faces' velocity.
     """
