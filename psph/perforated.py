@@ -143,6 +143,32 @@ def _integral(s, v, parts):
 HARMONICS = 4
 
 
+#: the slot's loss law is fitted only where the jet's dynamic pressure reaches this share of
+#: the drop across the slot (:func:`slot_fit`)
+SLOT_FIT_MIN_JET = 0.01
+
+
+def slot_fit(t, drop, u, rho0, thickness, sel):
+    """``(a, b, R^2, fit)`` of the slot's loss law fitted by least squares over ``sel``:
+
+        drop = a (1/2 rho0 u |u|) + b rho0 t_f du/dt
+
+    (a: the loss coefficient, b t_f: the added length of the inertia term; t_f the wall's
+    ``thickness``), ``fit`` the law over the whole record.  Where the jet's 1/2 rho0 u^2 stays
+    below :data:`SLOT_FIT_MIN_JET` of the largest |drop| over ``sel`` (the slot's middle dry
+    in the window: its gauge reads u = 0 but for the low-pass's smear), or the two terms
+    cannot be told apart, a, b and R^2 are NaN."""
+    bern = 0.5 * rho0 * u * np.abs(u)
+    dudt = np.gradient(u, t)
+    A = np.stack([bern[sel], rho0 * thickness * dudt[sel]], axis=1)
+    coef, _, rank, _ = np.linalg.lstsq(A, drop[sel], rcond=None)
+    if rank < 2 or np.abs(bern[sel]).max() < SLOT_FIT_MIN_JET * np.abs(drop[sel]).max():
+        return float("nan"), float("nan"), float("nan"), np.full(len(t), np.nan)
+    resid = drop[sel] - A @ coef
+    r2 = 1.0 - float(np.sum(resid ** 2) / max(np.sum((drop[sel] - drop[sel].mean()) ** 2), 1e-300))
+    return float(coef[0]), float(coef[1]), r2, coef[0] * bern + coef[1] * rho0 * thickness * dudt
+
+
 def caisson_analysis(run_dir, harmonics=HARMONICS):
     """Pressures, forces and slot flow on the caissons of a run (per unit width).
 
@@ -230,17 +256,11 @@ def caisson_analysis(run_dir, harmonics=HARMONICS):
             drop = cols[hole["sea"] + ":dp"] - cols[hole["chamber"] + ":dp"]
             u = cols[hole["mid"] + ":u"]
             bern = 0.5 * rho0 * u * np.abs(u)
-            dudt = np.gradient(u, t)
-            A = np.stack([bern[sel], rho0 * tf * dudt[sel]], axis=1)
-            coef, *_ = np.linalg.lstsq(A, drop[sel], rcond=None)
-            resid = drop[sel] - A @ coef
-            r2 = 1.0 - float(np.sum(resid ** 2) / max(np.sum((drop[sel] - drop[sel].mean()) ** 2),
-                                                       1e-300))
+            loss, inertia, r2, fit = slot_fit(t, drop, u, rho0, tf, sel)
             lo, hi = L["holes"][i]
-            fit = coef[0] * bern + coef[1] * rho0 * tf * dudt
             res["slots"].append({"z": 0.5 * (lo + hi) - L["swl"], "drop": drop, "u": u,
-                                 "bernoulli": bern, "fit": fit, "loss": float(coef[0]),
-                                 "inertia": float(coef[1]), "r2": r2,
+                                 "bernoulli": bern, "fit": fit, "loss": loss,
+                                 "inertia": inertia, "r2": r2,
                                  "drop_max": float(np.abs(drop[sel]).max()),
                                  "bernoulli_max": float(np.abs(bern[sel]).max()),
                                  "u_max": float(np.abs(u[sel]).max())})

@@ -288,3 +288,21 @@ def test_each_face_s_profile_is_taken_when_the_crest_loads_it_not_when_a_lip_spi
     assert prof["t"] == pytest.approx(crest, abs=0.006)
     assert prof["swl_point"] == lip
     assert np.allclose(prof["dp"], amp, rtol=1e-3)
+
+
+def test_slot_fit_recovers_a_loss_law_and_refuses_a_dry_slot():
+    """drop = a (1/2 rho u|u|) + b rho t_f du/dt built from a jet u(t) gives a and b back
+    with R^2 = 1; a slot whose middle stayed dry (u = 0, or the low-pass's smear of it)
+    gives no fit (NaN)."""
+    from psph.perforated import slot_fit
+    t = np.linspace(0.0, 4.0, 2001)
+    u = 0.7 * np.sin(2 * np.pi * t / 1.2) + 0.1 * np.sin(2 * np.pi * t / 0.4)
+    rho0, tf = 1000.0, 0.03
+    drop = 1.8 * 0.5 * rho0 * u * np.abs(u) + 2.5 * rho0 * tf * np.gradient(u, t)
+    sel = t > 1.0
+    a, b, r2, fit = slot_fit(t, drop, u, rho0, tf, sel)
+    assert a == pytest.approx(1.8, rel=1e-9) and b == pytest.approx(2.5, rel=1e-9)
+    assert r2 == pytest.approx(1.0, abs=1e-12) and np.allclose(fit, drop)
+    for dry in (np.zeros_like(t), 4e-4 * np.sin(t)):  # dry, or only the low-pass's smear
+        a, b, r2, fit = slot_fit(t, 300.0 * np.sin(t), dry, rho0, tf, sel)
+        assert np.isnan([a, b, r2]).all() and np.isnan(fit).all()
