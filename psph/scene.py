@@ -510,7 +510,7 @@ def resolve(raw):
         raise SceneError(f"numerics.wall_friction = {num['wall_friction']!r}: only with "
                          f"numerics.wall_slip = 'free' (a no-slip ghost already makes the wall's "
                          f"shear); allowed: 'none' with wall_slip {num['wall_slip']!r}")
-    dx = scene["numerics"]["dx"]
+    dx = num["dx"]
     for i, f in enumerate(scene["fluid"]):
         if f["type"] == "rectangle":
             for ax in ("x", "z"):

@@ -72,6 +72,23 @@ def segment_distance(px, pz, segments):
 
 
 @njit(cache=True, inline="always")
+def _face_frame(px, pz, faces, normals, f):
+    """A point's place relative to face f: ``(tx, tz, rx, rz, s, behind)`` with (tx, tz) the
+    face's vector a -> b, (rx, rz) the point's from a, s its foot's parameter along the face
+    (0 at a, 1 at b) and ``behind`` its distance past the face along the normal n (into
+    the solid; negative on the wet side)."""
+    xa = faces[f, 0]
+    za = faces[f, 1]
+    tx = faces[f, 2] - xa
+    tz = faces[f, 3] - za
+    rx = px - xa
+    rz = pz - za
+    s = (rx * tx + rz * tz) / max(tx * tx + tz * tz, 1e-300)
+    behind = rx * normals[f, 0] + rz * normals[f, 1]
+    return tx, tz, rx, rz, s, behind
+
+
+@njit(cache=True, inline="always")
 def _contact_push(q, ur, wr, ex, ez, k_s, k_d):
     """The contact's push along e at depth q = 1 - d/r0 (past a face, 1 + b/r0) for a particle
     moving at (ur, wr) relative to the face: k_s q^2 - k_d q min(v_n, 0), v_n = (ur, wr) . e."""
@@ -115,14 +132,7 @@ def contact_acceleration(x, z, u, w, cell_of, contact_start, contact_faces, face
         fz = 0.0
         for k in range(contact_start[c], contact_start[c + 1]):
             f = contact_faces[k]
-            xa = faces[f, 0]
-            za = faces[f, 1]
-            tx = faces[f, 2] - xa
-            tz = faces[f, 3] - za
-            rx = x[i] - xa
-            rz = z[i] - za
-            s = (rx * tx + rz * tz) / max(tx * tx + tz * tz, 1e-300)
-            behind = rx * normals[f, 0] + rz * normals[f, 1]
+            tx, tz, rx, rz, s, behind = _face_frame(x[i], z[i], faces, normals, f)
             if behind >= 0.0:
                 # past the face (an RK stage that crossed it): the spring goes on growing
                 # along the outward normal instead of letting go among the ghosts
@@ -223,18 +233,11 @@ def friction_acceleration(x, z, u, w, cell_of, start, near_faces, faces, normals
         fz = 0.0
         for k in range(start[c], start[c + 1]):
             f = near_faces[k]
-            xa = faces[f, 0]
-            za = faces[f, 1]
-            tx = faces[f, 2] - xa
-            tz = faces[f, 3] - za
-            rx = x[i] - xa
-            rz = z[i] - za
-            length2 = tx * tx + tz * tz
-            s = (rx * tx + rz * tz) / max(length2, 1e-300)
-            d = -(rx * normals[f, 0] + rz * normals[f, 1])
+            tx, tz, _, _, s, behind = _face_frame(x[i], z[i], faces, normals, f)
+            d = -behind
             if d <= 0.0 or d >= band or s <= 0.0 or s >= 1.0:
                 continue
-            inv = 1.0 / np.sqrt(length2)
+            inv = 1.0 / np.sqrt(tx * tx + tz * tz)
             tx *= inv
             tz *= inv
             ut = (u[i] - face_u[f]) * tx + (w[i] - face_w[f]) * tz
