@@ -148,6 +148,12 @@ HARMONICS = 4
 SLOT_FIT_MIN_JET = 0.01
 
 
+def jet_pressure(u, rho0):
+    """Bernoulli's estimate of the drop across a slot, 1/2 rho0 u |u| (signed with the jet
+    velocity ``u``; docs/validation/perforated.md, Slots)."""
+    return 0.5 * rho0 * u * np.abs(u)
+
+
 def slot_fit(t, drop, u, rho0, thickness, sel):
     """``(a, b, R^2, fit)`` of the slot's loss law fitted by least squares over ``sel``:
 
@@ -158,7 +164,7 @@ def slot_fit(t, drop, u, rho0, thickness, sel):
     below :data:`SLOT_FIT_MIN_JET` of the largest |drop| over ``sel`` (the slot's middle dry
     in the window: its gauge reads u = 0 but for the low-pass's smear), or the two terms
     cannot be told apart, a, b and R^2 are NaN."""
-    bern = 0.5 * rho0 * u * np.abs(u)
+    bern = jet_pressure(u, rho0)
     dudt = np.gradient(u, t)
     A = np.stack([bern[sel], rho0 * thickness * dudt[sel]], axis=1)
     coef, _, rank, _ = np.linalg.lstsq(A, drop[sel], rcond=None)
@@ -255,7 +261,7 @@ def caisson_analysis(run_dir, harmonics=HARMONICS):
         for i, hole in enumerate(c["holes"]):
             drop = cols[hole["sea"] + ":dp"] - cols[hole["chamber"] + ":dp"]
             u = cols[hole["mid"] + ":u"]
-            bern = 0.5 * rho0 * u * np.abs(u)
+            bern = jet_pressure(u, rho0)
             loss, inertia, r2, fit = slot_fit(t, drop, u, rho0, tf, sel)
             lo, hi = L["holes"][i]
             res["slots"].append({"z": 0.5 * (lo + hi) - L["swl"], "drop": drop, "u": u,
