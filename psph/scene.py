@@ -237,9 +237,10 @@ SCHEMA = {
         "lone_support": (_num(0.0, 1.0), 0.0, "",
                          "a particle in tension (rho < rho0) whose fluid neighbours give it "
                          "less than this fraction of the kernel sum they give inside the water "
-                         "(a drop, a pair torn off a sheet) is set to rho0 at the step's end: "
-                         "alone, it is at the atmosphere's pressure; 0 (the default) turns it "
-                         "off; the caisson scenes use 0.25 (docs/model.md, Fluid, lone "
+                         "(a drop, a pair or a one-particle sheet torn off the water) is set to "
+                         "rho0 at the step's end: alone, it is at the atmosphere's pressure; "
+                         "0 (the default) turns it off; the caisson scenes use 0.35 "
+                         "(docs/model.md, Fluid, lone "
                          "particles)"),
         "wall_friction": (_choice("none", "smooth"), "none", "",
                           "the walls' shear stress: none (free slip, the ghosts' mirror); "
