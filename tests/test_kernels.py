@@ -467,6 +467,54 @@ def test_mls_fallbacks_shepard_and_empty():
     assert np.all(out[0, ng:] == 0.0)
 
 
+def test_mls_degenerate_neighbourhoods_at_any_angle_fall_back_to_shepard():
+    """One neighbour, two, or a row of them at random offsets and angles: M is singular in
+    exact arithmetic and its determinant and cofactors are round-off, so the condition
+    estimate alone comes out anywhere (reciprocal condition 1e-4 to 0.5 for one neighbour)
+    and would pass a garbage M^-1 (values hundreds of times the neighbours'); the spread
+    test sends every one to Shepard's mean.  A full lattice patch around the same points
+    stays linear."""
+    V = DX * DX
+    far = 20.0 * H
+    rng = np.random.default_rng(11)
+    sx, sz, sf, qx, qz, expect = [], [], [], [], [], []
+    for gi in range(240):
+        x0 = gi * far
+        kind = gi % 3
+        if kind == 0:  # one neighbour
+            offs = rng.uniform(-0.8, 0.8, (1, 2))
+        elif kind == 1:  # two neighbours
+            offs = rng.uniform(-0.8, 0.8, (2, 2))
+        else:  # a row of three to six on a tilted line (a one-particle sheet or jet)
+            k = int(rng.integers(3, 7))
+            ang = rng.uniform(0.0, math.pi)
+            c = rng.uniform(-0.5, 0.5, 2)
+            t = (np.arange(k) - 0.5 * (k - 1)) * 0.75
+            offs = c[None] + t[:, None] * np.array([math.cos(ang), math.sin(ang)])[None]
+        f = rng.uniform(-3.0, 3.0, len(offs))
+        w = np.exp(-(offs ** 2).sum(axis=1))
+        qx.append(x0)
+        qz.append(0.0)
+        expect.append(float((w * f).sum() / w.sum()))
+        for (ox, oz), fj in zip(offs, f):
+            sx.append(x0 + ox * H)
+            sz.append(oz * H)
+            sf.append(fj)
+    sx, sz, sf = np.array(sx), np.array(sz), np.array(sf)
+    bb = _Binned(sx, sz, H, qx, qz)
+    out, status = _mls(bb, np.full(len(sx), V), np.zeros(len(sx), np.int8), sf, qx, qz)
+    # every query's weight sum is above SHEPARD_MIN (the sources lie within 1.2 h, or a row
+    # runs through the query's neighbourhood)
+    assert list(status) == [MLS_SHEPARD] * len(qx), np.flatnonzero(status != MLS_SHEPARD)
+    np.testing.assert_allclose(out[0], expect, rtol=1e-12, atol=1e-13)
+    # the spread test leaves a full support alone: a lattice patch is still linear
+    lx, lz = _lattice(16, 16, DX)
+    q = np.array([0.081, 0.0777]), np.array([0.0763, 0.0829])
+    bb = _Binned(lx, lz, H, *q)
+    _, status = _mls(bb, np.full(len(lx), V), np.zeros(len(lx), np.int8), lx, *q)
+    assert list(status) == [MLS_LINEAR] * 2
+
+
 def test_mls_ignores_non_fluid_sources():
     """Sources with skind != 0 (ghosts) never enter the interpolation."""
     fx, fz = _lattice(12, 12, DX)

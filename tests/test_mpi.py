@@ -221,17 +221,22 @@ def test_wall_friction_across_a_slab_face_same_on_two_ranks(tmp):
     assert np.abs(one["u"] - plain["u"]).max() > 1e-6  # the friction acted
 
 
-def test_lone_particles_at_a_dam_break_s_front_same_on_two_ranks(tmp):
-    """numerics.lone_support on the dam break at H/20 whose front, torn into drops at its tip,
-    crosses a slab face (x = 1.1 m): each rank counts a particle's fluid support through its
-    halo, so 2 ranks set the same particles to rho0 and give the 1-rank state after 270 steps
-    (measured: 5 set, the states equal to the bit).  Later the front parts the runs with the
-    rule or without it (1e-5 m by step 330), so the test stops before."""
+def test_dam_break_through_its_impact_same_on_two_ranks(tmp):
+    """The dam break at H/20 with numerics.lone_support, its front crossing a slab face
+    (x = 1.1 m) as a tip of a few particles, hitting the far wall (about step 420) and running
+    up it: 2 ranks give the 1-rank particles and gauges after 700 steps, within round-off
+    (measured 4e-14 m and 3e-11 kg/m^3 apart), and set the same particles to rho0, each rank
+    counting a particle's fluid support through its halo.  The ghosts whose nodes see one
+    particle or a row of them take Shepard's mean, not a linear MLS through a singular
+    moment matrix: with that, whose coefficients are round-off, the runs parted at the step
+    the tip reached the face (1e-13 to 4e-3 kg/m^3 in one step; docs/model.md, Solid
+    walls)."""
     extra = ("numerics.dx=0.015", "numerics.lone_support=0.25")
-    one = _advance(tmp, "dam_break", 1, steps=270, extra=extra)
-    two = _advance(tmp, "dam_break", 2, steps=270,
+    one = _advance(tmp, "dam_break", 1, steps=700, extra=extra)
+    two = _advance(tmp, "dam_break", 2, steps=700,
                    extra=extra + ("parallel.cuts=[1.1]", "parallel.rebalance_every=0"))
     assert one["lone_resets"] > 0 and int(one["lone_resets"]) == int(two["lone_resets"])
+    assert one["x"].max() > 1.55  # the front has reached the far wall (x = 1.61 m)
     _same(one, two)
 
 

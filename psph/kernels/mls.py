@@ -11,7 +11,8 @@ Used for the ghost particles' interpolation nodes (docs/model.md, Solid walls) a
 Fallbacks, in order, when M is ill-conditioned (too few or collinear neighbours: a node above
 the free surface, in a corner, behind a droplet):
 
-* ``MLS_LINEAR`` (0): reciprocal 1-norm condition estimate of the scaled M >= ``RCOND_MIN``;
+* ``MLS_LINEAR`` (0): the neighbours spread in both directions (``SPREAD_MIN``) and the
+  reciprocal 1-norm condition estimate of the scaled M >= ``RCOND_MIN``;
 * ``MLS_SHEPARD`` (1): zeroth order, f = sum W V f / sum W V, when the sum of weights
   sum W V >= ``SHEPARD_MIN`` (a few per cent of a full support);
 * ``MLS_EMPTY`` (2): no usable neighbours; the value is 0 (pressure zero, fluid at rest).
@@ -35,6 +36,11 @@ MLS_EMPTY = 2
 RCOND_MIN = 1e-3
 #: Smallest Shepard sum sum_j W_j V_j (dimensionless; about 1 for a full support).
 SHEPARD_MIN = 0.02
+#: Smallest spread of the neighbours across their thinnest direction accepted for linear MLS:
+#: the least eigenvalue of their weighted covariance in h units (about 0.3-0.5 for a full or
+#: a half support, 0 for one neighbour or a row of them).  Below it det M and its cofactors
+#: are both round-off, and so is the condition estimate built from them.
+SPREAD_MIN = 1e-6
 
 
 @njit(cache=True)
@@ -169,9 +175,16 @@ def mls_moments(qx, qz, qvx, qvz, qcell, nbr_start, nbr, sx, sz, sV, skind, svx,
 def mls_solve(mom, out, status):
     """Values ``out[f, q]`` and ``status[q]`` from summed moments (see :func:`mls_moments`).
 
-    f = a . (sum wv P f) with a = M^-1 e_1 when the reciprocal 1-norm condition number of the
+    f = a . (sum wv P f) with a = M^-1 e_1 when the neighbours' weighted covariance about
+    their centroid, C = (M_11 - m m^T / m00) / m00 (m = (m01, m02), h units), has its least
+    eigenvalue at least ``SPREAD_MIN`` and the reciprocal 1-norm condition number of the
     h-scaled M is at least ``RCOND_MIN``; else Shepard, a = e_1 / m00, when m00 >=
     ``SHEPARD_MIN``; else 0 with ``MLS_EMPTY``.
+
+    The spread comes first because one neighbour, or several on a line, make M singular in
+    exact arithmetic, and then det M and its cofactors are both round-off: their ratio, and
+    the condition estimate, come out anywhere (reciprocal condition 1e-4 to 0.5 for a single
+    neighbour), so a garbage M^-1 could pass the condition test alone.
     """
     nq = mom.shape[0]
     nfield = out.shape[0]
@@ -188,7 +201,14 @@ def mls_solve(mom, out, status):
                  abs(m02) + abs(m12) + abs(m22))
         ni = max(abs(i00) + abs(i01) + abs(i02), abs(i01) + abs(i11) + abs(i12),
                  abs(i02) + abs(i12) + abs(i22))
-        if det != 0.0 and n1 * ni > 0.0 and 1.0 / (n1 * ni) >= RCOND_MIN:
+        spread = 0.0
+        if m00 > 0.0:
+            cxx = (m11 - m01 * m01 / m00) / m00
+            cxz = (m12 - m01 * m02 / m00) / m00
+            czz = (m22 - m02 * m02 / m00) / m00
+            spread = 0.5 * (cxx + czz) - np.sqrt(0.25 * (cxx - czz) ** 2 + cxz * cxz)
+        if (spread >= SPREAD_MIN and det != 0.0 and n1 * ni > 0.0
+                and 1.0 / (n1 * ni) >= RCOND_MIN):
             st = MLS_LINEAR
             a0 = i00
             a1 = i01
