@@ -470,10 +470,10 @@ def test_mls_fallbacks_shepard_and_empty():
 def test_mls_degenerate_neighbourhoods_at_any_angle_fall_back_to_shepard():
     """One neighbour, two, or a row of them at random offsets and angles: M is singular in
     exact arithmetic and its determinant and cofactors are round-off, so the condition
-    estimate alone comes out anywhere (reciprocal condition 1e-4 to 0.5 for one neighbour)
-    and would pass a garbage M^-1 (values hundreds of times the neighbours'); the spread
-    test sends every one to Shepard's mean.  A full lattice patch around the same points
-    stays linear."""
+    estimate alone comes out anywhere (reciprocal condition 1e-4 to 0.5 for one neighbour,
+    which then took the linear branch in about 70 % of the cases, decided by the last bits,
+    and without the weight floor SHEPARD_MIN); the spread test sends every one to Shepard's
+    mean.  A full lattice patch around the same points stays linear."""
     V = DX * DX
     far = 20.0 * H
     rng = np.random.default_rng(11)

@@ -226,11 +226,11 @@ def test_dam_break_through_its_impact_same_on_two_ranks(tmp):
     (x = 1.1 m) as a tip of a few particles, hitting the far wall (about step 420) and running
     up it: 2 ranks give the 1-rank particles and gauges after 700 steps, within round-off
     (measured 4e-14 m and 3e-11 kg/m^3 apart), and set the same particles to rho0, each rank
-    counting a particle's fluid support through its halo.  The ghosts whose nodes see one
-    particle or a row of them take Shepard's mean, not a linear MLS through a singular
-    moment matrix: with that, whose coefficients are round-off, the runs parted at the step
-    the tip reached the face (1e-13 to 4e-3 kg/m^3 in one step; docs/model.md, Solid
-    walls)."""
+    counting a particle's fluid support through its halo.  A ghost whose node sees one
+    particle takes Shepard's mean or is empty by its weight alone; when the linear branch
+    could take it, decided by a condition estimate made of round-off, the runs parted at the
+    step the tip reached the face (1e-13 to 4e-3 kg/m^3 in one step; docs/model.md, Solid
+    walls, "When the MLS is linear")."""
     extra = ("numerics.dx=0.015", "numerics.lone_support=0.25")
     one = _advance(tmp, "dam_break", 1, steps=700, extra=extra)
     two = _advance(tmp, "dam_break", 2, steps=700,
