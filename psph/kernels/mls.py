@@ -182,9 +182,12 @@ def mls_solve(mom, out, status):
     ``SHEPARD_MIN``; else 0 with ``MLS_EMPTY``.
 
     The spread comes first because one neighbour, or several on a line, make M singular in
-    exact arithmetic, and then det M and its cofactors are both round-off: their ratio, and
-    the condition estimate, come out anywhere (reciprocal condition 1e-4 to 0.5 for a single
-    neighbour), so a garbage M^-1 could pass the condition test alone.
+    exact arithmetic, and then det M and its cofactors are both round-off: the condition
+    estimate comes out anywhere (reciprocal condition 1e-4 to 0.5 for a single neighbour).
+    A single neighbour then took the linear branch in about 70 % of cases, by the last bits;
+    that branch returns the neighbour's value too, but has no weight floor, so a node whose
+    only neighbour sat at its support's edge was that value or empty by round-off
+    (docs/model.md, Solid walls, "When the MLS is linear").
     """
     nq = mom.shape[0]
     nfield = out.shape[0]
