@@ -22,7 +22,7 @@ sys.path.insert(0, str(ROOT))
 from performance import run_psph  # noqa: E402  (launch/: the psph of a tree, in a subprocess)
 from psph import impact, plots  # noqa: E402
 from psph.io.output import write_generated_page  # noqa: E402
-from psph.sweep import realisation_settings  # noqa: E402
+from psph.sweep import ensemble, realisation_settings  # noqa: E402
 
 RUNS = ROOT / "runs" / "impact"
 DOCS = ROOT / "docs" / "validation"
@@ -178,7 +178,7 @@ def page(rows):
 
 
 def _pm(stat, fmt):
-    """``mean +- std`` of one :func:`psph.impact.ensemble` entry."""
+    """``mean +- std`` of one :func:`psph.sweep.ensemble` entry."""
     return f"{_f(stat['mean'], fmt)} +- {_f(stat['std'], fmt)}"
 
 
@@ -211,7 +211,7 @@ def ensemble_section(rows):
             lines.append(f"| {label} | {len(ms)}, none completed | |"
                          + " |" * len(ENSEMBLE_METRICS))
             continue
-        stats = impact.ensemble(done, [m[1] for m in ENSEMBLE_METRICS] + ["front_delay_error"])
+        stats = ensemble(done, [m[1] for m in ENSEMBLE_METRICS] + ["front_delay_error"])
         # the delay's column also gives the error left at that delay
         cells = [_pm(stats[key], fmt)
                  + (f"; {_pm(stats['front_delay_error'], '.3f')}" if key == "front_delay" else "")

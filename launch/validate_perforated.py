@@ -25,7 +25,7 @@ sys.path.insert(0, str(ROOT))
 from psph import scene as scenes  # noqa: E402
 from psph.io.output import write_generated_page  # noqa: E402
 from psph.perforated import vertical_wall_equivalent  # noqa: E402
-from psph.sweep import realisation_settings  # noqa: E402
+from psph.sweep import ensemble, realisation_settings  # noqa: E402
 
 RUNS = ROOT / "runs" / "validation" / "perforated"
 DOCS = ROOT / "docs" / "validation"
@@ -161,10 +161,11 @@ def _realisations(runs):
             cols["swl"].append(_swl_dp(rr))
             cols["returns"].append(rr["summary"]["wall_returns"])
 
+        stats = ensemble([dict(zip(cols, v)) for v in zip(*cols.values())], list(cols))
+
         def cell(key, fmt):
-            v = np.array(cols[key], dtype=float)
-            each = ", ".join(format(x, fmt) for x in v)
-            return f"{each} ({format(v.mean(), fmt)} +- {format(v.std(), fmt)})"
+            each = ", ".join(format(x, fmt) for x in cols[key])
+            return f"{each} ({format(stats[key]['mean'], fmt)} +- {format(stats[key]['std'], fmt)})"
         lines.append(f"| {p} | {len(cells)} | {cell('K_r', '.3f')} | {cell('total', '.0f')} | "
                      f"{cell('front', '.0f')} | {cell('back', '.0f')} | {cell('swl', '.0f')} | "
                      f"{', '.join(str(v) for v in cols['returns'])} |")

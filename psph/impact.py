@@ -260,16 +260,3 @@ def run_metrics(run_dir):
     out["runup_top"], out["runup_sheet"] = top / H, sheet / H
     return out
 
-
-def ensemble(metrics, keys):
-    """Mean, standard deviation (population), least and largest of each of ``keys`` over
-    the runs' metric dicts ``metrics`` (:func:`run_metrics`); NaN values count as missing.
-    Returns ``{key: {"mean", "std", "min", "max", "n"}}``."""
-    out = {}
-    for key in keys:
-        v = np.array([m.get(key, float("nan")) for m in metrics], dtype=float)
-        v = v[np.isfinite(v)]
-        stats = (float(v.mean()), float(v.std()), float(v.min()), float(v.max())) if len(v) \
-            else (float("nan"),) * 4
-        out[key] = dict(zip(("mean", "std", "min", "max"), stats)) | {"n": len(v)}
-    return out

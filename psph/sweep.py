@@ -52,6 +52,21 @@ def realisation_settings(k):
     return [f"initial.perturbation={REALISATION_PERTURBATION!r}", f"initial.seed={int(k)}"]
 
 
+def ensemble(metrics, keys):
+    """Mean, standard deviation (population), least and largest of each of ``keys`` over
+    the runs' metric dicts ``metrics`` (realisations of one run, :func:`realisation_settings`,
+    or any runs scored alike); NaN values count as missing.
+    Returns ``{key: {"mean", "std", "min", "max", "n"}}``."""
+    out = {}
+    for key in keys:
+        v = np.array([m.get(key, float("nan")) for m in metrics], dtype=float)
+        v = v[np.isfinite(v)]
+        stats = (float(v.mean()), float(v.std()), float(v.min()), float(v.max())) if len(v) \
+            else (float("nan"),) * 4
+        out[key] = dict(zip(("mean", "std", "min", "max"), stats)) | {"n": len(v)}
+    return out
+
+
 def _split_values(text):
     """Split ``V1,V2,...`` at the commas outside brackets and quotes."""
     out, depth, quote, cur = [], 0, None, ""

@@ -100,16 +100,6 @@ def test_a_coarse_dam_break_scores_end_to_end(tmp_path):
     assert m["front_error"] < 0.25
 
 
-def test_an_ensemble_summarises_each_metric_over_its_runs():
-    runs = [{"mean_band": 0.2, "wall_returns": 3}, {"mean_band": 0.4, "wall_returns": 0},
-            {"mean_band": float("nan"), "wall_returns": 1}]
-    e = impact.ensemble(runs, ["mean_band", "wall_returns", "absent"])
-    assert e["mean_band"] == pytest.approx({"mean": 0.3, "std": 0.1, "min": 0.2, "max": 0.4,
-                                            "n": 2})
-    assert e["wall_returns"]["max"] == 3 and e["wall_returns"]["n"] == 3
-    assert e["absent"]["n"] == 0 and math.isnan(e["absent"]["mean"])
-
-
 def test_the_run_up_is_read_beside_the_wall_and_the_sheet_apart_from_its_tip():
     x = np.r_[np.full(12, 1.605), 1.608, 1.5]
     z = np.r_[np.linspace(0.0, 0.44, 12), 0.9, 2.0]

@@ -309,3 +309,14 @@ def test_a_realisation_moves_the_particles_by_a_seed_of_its_own():
     assert one != two and one[0] == two[0] == "initial.perturbation=0.001"
     ini = load("dam_break", two)[1]["initial"]
     assert ini["seed"] == 2 and ini["perturbation"] == 1e-3
+
+
+def test_an_ensemble_summarises_each_metric_over_its_runs():
+    runs = [{"mean_band": 0.2, "wall_returns": 3}, {"mean_band": 0.4, "wall_returns": 0},
+            {"mean_band": float("nan"), "wall_returns": 1}]
+    e = sweep.ensemble(runs, ["mean_band", "wall_returns", "absent"])
+    assert e["mean_band"] == pytest.approx({"mean": 0.3, "std": 0.1, "min": 0.2, "max": 0.4,
+                                            "n": 2})
+    assert e["wall_returns"]["max"] == 3 and e["wall_returns"]["n"] == 3
+    assert e["absent"]["n"] == 0 and math.isnan(e["absent"]["mean"])
+
