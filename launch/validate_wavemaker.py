@@ -5,6 +5,7 @@
     python launch/validate_wavemaker.py --lone [CASE] # 45 lone-wave runs, about 80 min on 2 cores
     python launch/validate_wavemaker.py --packet      # six packet-flume runs, 8-30 min each on one core
     python launch/validate_wavemaker.py --trains      # two lone-wave trains, 5 min on one core
+    python launch/validate_wavemaker.py --drift [NAME]  # three progressive-flume runs, 5-10 min each
     python launch/validate_wavemaker.py               # docs/validation/wavemaker.md + figures
 
 Absorption: the shipped vertical_breakwater_small at d/20 with t_end = 40 T and wave gauges
@@ -42,9 +43,16 @@ SEPARATING = ["wavemaker.absorption=separation", "wavemaker.absorption_gauge=wg_
 # 1 + Re R of the separating absorber's re-reflection R = -0.258 - 0.024i (a d/20 run of the
 # same scene): what the paddle, held still, itself reflects if the correction's wave is
 # exact; the report prints the separating case's 1 + Re R beside it
-SHARE = 0.74
-CASES = {"reflecting": [], "separating": SEPARATING,
-         "scaled": SEPARATING + [f"wavemaker.absorption_gain={SHARE}"]}
+SHARE = {20: 0.74, 30: None}
+# the absorption runs: d/20 (dx = 2 m / 74) and the scene's own d/30 (2 m / 111)
+ABSORPTION_DX = {20: 2.0 / 74, 30: 2.0 / 111}
+CASES = {}
+for _n in ABSORPTION_DX:
+    _tag = "" if _n == 20 else f"_d{_n}"
+    CASES["reflecting" + _tag] = (_n, [])
+    CASES["separating" + _tag] = (_n, SEPARATING)
+    if SHARE[_n] is not None:
+        CASES["scaled" + _tag] = (_n, SEPARATING + [f"wavemaker.absorption_gain={SHARE[_n]}"])
 IRREGULAR = RUNS / "irregular"
 ANALYSIS_START = 20.0  # s: the ramp (2 Tp) and the front's travel to the gauges
 GAIN_BANDS = [(0.4, 0.6), (0.6, 0.75), (0.75, 0.9), (0.9, 1.1), (1.1, 1.4), (1.4, 1.8)]
@@ -100,8 +108,9 @@ def _run_unless_kept(scene, out, overrides=(), label=None):
     run_scene(str(scene), out=str(out), overrides=list(overrides))
 
 
-def scene_file():
-    """The derived scene: the small breakwater with the wavemaker gauges added."""
+def scene_file(d_over_dx=20):
+    """The derived scene: the small breakwater with the wavemaker gauges added, at
+    ``ABSORPTION_DX[d_over_dx]``."""
     _, sc = scenes.load("vertical_breakwater_small")
     raw = scenes.as_raw(sc)
     raw["gauge"] = [g for g in raw["gauge"] if g["type"] != "wave" or g["name"] == "wg_wall"]
@@ -109,27 +118,110 @@ def scene_file():
     raw["scene"]["name"] = "breakwater_small_wavemaker"
     T = sc["wavemaker"]["period"]
     raw["time"]["t_end"] = PERIODS * T
-    raw["numerics"]["dx"] = 2.0 / 74  # d/20
+    raw["numerics"]["dx"] = ABSORPTION_DX[d_over_dx]
     raw["output"]["particles"] = False
     # the rigid paddle's flume resonates (2 m = 2 L) until, at 11.4 s, a particle flies over
     # the wall: removed and counted (summary.json) so that the run goes on
     raw["numerics"]["escape"] = "remove"
     raw["output"]["progress_s"] = 120.0
     RUNS.mkdir(parents=True, exist_ok=True)
-    path = RUNS / "scene.toml"
-    path.write_text("# vertical_breakwater_small at d/20 for 40 periods, with wavemaker gauges\n"
-                    + scenes.to_toml(raw))
+    path = RUNS / ("scene.toml" if d_over_dx == 20 else f"scene_d{d_over_dx}.toml")
+    path.write_text(f"# vertical_breakwater_small at d/{d_over_dx} for 40 periods, with "
+                    "wavemaker gauges\n" + scenes.to_toml(raw))
     return path
 
 
 def run():
-    path = scene_file()
-    for name, sets in CASES.items():
-        _run_unless_kept(path, RUNS / name, sets)
+    paths = {}
+    for name, (n, sets) in CASES.items():
+        if n not in paths:
+            paths[n] = scene_file(n)
+        _run_unless_kept(paths[n], RUNS / name, sets)
 
 
 def run_irregular():
     _run_unless_kept("irregular_flume", IRREGULAR)
+
+
+DRIFT = RUNS / "drift"
+_WENDLAND = {"kernel": "wendland", "h_over_dx": 2.0, "alpha": 0.002 * (4 / 3) / 2}
+_SETTLED = {"packing": "all", "settle": 20.0}
+# name: (label, d/dx, [numerics] overrides, [initial] overrides); Wendland's alpha keeps
+# nu = alpha h c0 / 8 of the scene's Gaussian at h = 4/3 dx
+DRIFT_CASES = {"gauss_lattice": ("the scene's numerics (Gaussian, h = 4/3 dx), square lattice",
+                                 20, {}, {}),
+               "gauss_lattice_d30": ("the same at d/30", 30, {}, {}),
+               "wendland_settled": ("Wendland, h = 2 dx, packed and settled 20 s", 20,
+                                    _WENDLAND, _SETTLED)}
+DRIFT_REFERENCE = (4.8, 9.6)  # s: six periods after the front has passed both groups
+DRIFT_WINDOW = 4  # periods
+
+
+def drift_scene(name):
+    """The progressive flume of DRIFT_CASES[name] (psph.cases.progressive_flume), as a TOML."""
+    from psph import cases
+    _, n, over, start = DRIFT_CASES[name]
+    raw = cases.progressive_flume(name, n, t_end=PERIODS * 0.8, overrides=over, initial=start)
+    DRIFT.mkdir(parents=True, exist_ok=True)
+    path = DRIFT / f"{name}.toml"
+    path.write_text(f"# progressive flume {name} (launch/validate_wavemaker.py --drift)\n"
+                    + scenes.to_toml(raw))
+    return path
+
+
+def run_drift(names):
+    for name in names or DRIFT_CASES:
+        _run_unless_kept(drift_scene(name), DRIFT / name)
+
+
+def drift_report(previous=None):
+    """The progressive flume's table: the incident wave at both gauge groups over the run."""
+    from psph import cases
+    results = dict(previous or {})
+    for name in DRIFT_CASES:
+        run_dir = DRIFT / name
+        if not (run_dir / "summary.json").exists():
+            continue
+        summ = json.loads((run_dir / "summary.json").read_text())
+        if summ["status"] == "running":
+            continue
+        t, cols = analysis.read_gauges(run_dir / "gauges.csv")
+        r = {"run": summ["status"], "wall_s": summ["wall_s"]}
+        for group, xs in cases.PROGRESSIVE_GAUGES.items():
+            eta = np.array([cols[f"{group}{i + 1}:eta"] for i in range(len(xs))])
+            fit = analysis.incident_drift(t, eta, xs, 0.8, 0.54, (DRIFT_REFERENCE[0], t[-1]),
+                                          DRIFT_REFERENCE, window_periods=DRIFT_WINDOW)
+            late = fit["times"] > DRIFT_REFERENCE[1]
+            r[group] = {"a_reference": fit["a_reference"],
+                        "times": fit["times"].tolist(), "ratio": fit["ratio"].tolist(),
+                        "last": float(np.mean(fit["ratio"][-4:])),
+                        "max_drift": float(np.max(np.abs(fit["ratio"][late] - 1.0))),
+                        "K_r": float(np.mean(fit["K_r"]))}
+        results[name] = r
+    lines = ["## The flume's own wave over 40 periods", "",
+             "`psph.cases.progressive_flume`: the same paddle, wave and numerics with the wall "
+             "moved to 5 m behind a damping zone over 3-5 m, so that the gauges see the "
+             "generated wave alone for the whole run; a rigid paddle. The incident amplitude "
+             "(`psph.analysis.incident_drift`, three-gauge fits in "
+             f"{DRIFT_WINDOW}-period windows stepped by one period) at group a (0.5, 0.62, "
+             "0.8 m) and group b (1.3, 1.42, 1.6 m), over its value in "
+             f"t = {DRIFT_REFERENCE[0]:g}-{DRIFT_REFERENCE[1]:g} s (the absorption table's "
+             "clean window); 'last 4' is the mean of the last four windows (t = 25-32 s), "
+             "'largest drift' the largest |ratio - 1| after 9.6 s; K_r what the far end "
+             "sends back, at the group.", "",
+             "| case | d/dx | a, reference (mm) | a: last 4 | a: largest drift | "
+             "b, reference (mm) | b: last 4 | b: largest drift | K_r at b | run | wall s |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for name, (label, n, _, _) in DRIFT_CASES.items():
+        r = results.get(name)
+        if not r:
+            continue
+        a, b = r["a"], r["b"]
+        lines.append(f"| {label} | {n} | {1e3 * a['a_reference']:.2f} | {a['last']:.3f} | "
+                     f"{100 * a['max_drift']:.1f} % | {1e3 * b['a_reference']:.2f} | "
+                     f"{b['last']:.3f} | {100 * b['max_drift']:.1f} % | {b['K_r']:.3f} | "
+                     f"{r['run']} | {r['wall_s']:.0f} |")
+    return lines + [""], results
 
 
 PACKET = RUNS / "packet"
@@ -395,7 +487,8 @@ def regular_report(plt, previous=None):
         # a run that failed is analysed up to where it stopped
         refl = analysis.paddle_reflection(t, eta, x, T, d, before=(2.5, 5.0),
                                           after=(9.5, min(PERIODS * T, float(t[-1]))))
-        results[name] = {"status": summ["status"], "wall_s": summ["wall_s"],
+        results[name] = {"d_over_dx": CASES[name][0], "status": summ["status"],
+                         "wall_s": summ["wall_s"],
                          "escaped": summ.get("escaped", 0),
                          "run": ("completed" if summ["status"] == "completed" else
                                  f"{summ['failure']['cause']} at t = {summ['failure']['t']:.1f} s"
@@ -404,13 +497,14 @@ def regular_report(plt, previous=None):
                          "drift_windows": list(zip(centres.tolist(), (amps / a_clean[0]).tolist())),
                          **refl}
         ax[0].plot(centres / T, amps / a_clean[0], "o-", ms=3, label=name)
-        ax[1].plot(t, cols["wg_a:eta"], lw=0.5, label=name)
+        if CASES[name][0] == 20:
+            ax[1].plot(t, cols["wg_a:eta"], lw=0.5, label=name)
     ax[0].axhspan(0.95, 1.05, color="0.9")
     ax[0].axvline(9.5 / T, color="0.5", ls=":")
     ax[0].set_xlabel("t / T")
     ax[0].set_ylabel("wall dp first harmonic / clean window's (z/d = 0.79)")
     ax[1].set_xlabel("t (s)")
-    ax[1].set_ylabel("eta at x = 0.5 m (m)")
+    ax[1].set_ylabel("eta at x = 0.5 m (m), d/20")
     for a in ax:
         a.legend(fontsize=8)
         a.grid(alpha=0.3)
@@ -422,28 +516,33 @@ def regular_report(plt, previous=None):
 
 def regular_lines(results, T, d, H):
     """The absorption section's markdown lines from its results."""
-    sep = results.get("separating")
-    share_text = f"{1 + sep['R'][0]:.2f}" if sep else "not run"
+    def share_text(n):
+        sep = results.get("separating" + ("" if n == 20 else f"_d{n}"))
+        return f"{1 + sep['R'][0]:.2f}" if sep else "not run"
+    gains = "; ".join(f"d/{n}: {SHARE[n]:g} (its separating run gives {share_text(n)})"
+                      for n in ABSORPTION_DX if SHARE[n] is not None)
     lines = ["# Wavemaker: active absorption and irregular seas", "",
              "Generated by `launch/validate_wavemaker.py` (`--run` makes the absorption runs, "
-             "`--packet` the packet flume's, `--irregular` the irregular sea).", "",
+             "`--drift` the progressive flume's, `--packet` the packet flume's, `--irregular` "
+             "the irregular sea).", "",
              "## Active absorption", "",
-             f"`vertical_breakwater_small` (H = {H:g} m, T = {T:g} s, d = {d:g} m) at d/20 for "
-             f"{PERIODS} periods: a rigid paddle (`reflecting`), the two-gauge absorber "
-             "(`wavemaker.absorption = \"separation\"`, gauges at 0.3 and 0.5 m; docs/model.md, "
-             "Solid walls) cancelling all of each reflected wave (`separating`), and the same "
-             f"cancelling {SHARE:g} of it (`scaled`, `absorption_gain = {SHARE:g}`: 1 + Re R "
-             "of the separating case's re-reflection R, what the still paddle itself reflects "
-             f"if the correction's wave is exact; this run's separating case gives "
-             f"{share_text}). "
+             f"`vertical_breakwater_small` (H = {H:g} m, T = {T:g} s, d = {d:g} m) at d/20 and "
+             f"at the scene's own d/30 for {PERIODS} periods: a rigid paddle (`reflecting`), "
+             "the two-gauge absorber (`wavemaker.absorption = \"separation\"`, gauges at 0.3 "
+             "and 0.5 m; docs/model.md, Solid walls) cancelling all of each reflected wave "
+             "(`separating`), and the same cancelling a share of it (`scaled`, "
+             "`absorption_gain` = 1 + Re R of the separating case's re-reflection R at that "
+             f"resolution; {gains}). "
              "The clean window is the last six periods before the wall's reflection comes back "
              "from the paddle (t = 9.5 s).", "",
-             "| paddle | wall dp first harmonic, clean window (Pa) | largest drift after 9.5 s "
-             "(2-period windows) | K_p at the design frequency | fit residual | generated a (m) "
-             "| wall K_r after | escaped | run | wall s |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "| paddle | d/dx | wall dp first harmonic, clean window (Pa) | largest drift after "
+             "9.5 s (2-period windows) | K_p at the design frequency | fit residual | "
+             "generated a (m) | wall K_r after | escaped | run | wall s |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for name, r in ((n, results[n]) for n in CASES if n in results):
-        lines.append(f"| {name} | {r['a_clean']:.1f} | {100 * r['max_drift']:.1f} % | "
+        label = name.split("_d")[0]
+        lines.append(f"| {label} | {r.get('d_over_dx', 20)} | {r['a_clean']:.1f} | "
+                     f"{100 * r['max_drift']:.1f} % | "
                      f"{r['K_p']:.3f} | {r['fit_residual']:.3f} | {r['a_generated']:.4f} | "
                      f"{r['K_wall_after']:.3f} | {r['escaped']} | {r['run']} | "
                      f"{r['wall_s']:.0f} |")
@@ -452,7 +551,9 @@ def regular_lines(results, T, d, H):
               "from 2.5-5 s (before the wall's reflection reaches the gauges), then in "
               "two-period windows stepped by one period from 9.5 s to the end, the fit "
               "c_i = c_g + R c_r(t - 2 x/c_g) (the reflected wave one round trip to the "
-              "paddle earlier); K_p = |R|, the fit residual is its rms misfit over |c_g|.",
+              "paddle earlier); K_p = |R|, the fit residual is its rms misfit over |c_g|. "
+              "The fit takes the generated wave as steady: a flume whose own wave weakens over "
+              "the run (the progressive flume below) reads that as a negative Re R.",
               "", "![absorption](wavemaker_absorption.png)", ""]
     return lines
 
@@ -604,11 +705,13 @@ def report():
     lone_lines, lone = lone_report(previous.get("lone"))
     train_lines, trains = trains_report(previous.get("trains"))
     packet_lines, packet = packet_report(previous.get("packet"))
+    drift_lines, drift = drift_report(previous.get("drift"))
     (DOCS / "wavemaker.json").write_text(json.dumps({"absorption": reg, "irregular": irr,
                                                      "lone": lone, "packet": packet,
-                                                     "trains": trains},
+                                                     "trains": trains, "drift": drift},
                                                     indent=2, sort_keys=True) + "\n")
-    write_generated_page(DOCS / "wavemaker.md", "\n".join(reg_lines + packet_lines + irr_lines
+    write_generated_page(DOCS / "wavemaker.md", "\n".join(reg_lines + drift_lines
+                                                           + packet_lines + irr_lines
                                                            + lone_lines + train_lines))
     print(f"wrote {DOCS / 'wavemaker.md'}")
 
@@ -620,6 +723,8 @@ def main():
     ap.add_argument("--lone", nargs="*", metavar="CASE", choices=list(LONE_CASES),
                     help="the lone wave's runs (all 45 without a CASE)")
     ap.add_argument("--trains", action="store_true", help="the two lone-wave trains' run")
+    ap.add_argument("--drift", nargs="*", metavar="NAME", choices=list(DRIFT_CASES),
+                    help="the progressive flume's runs (all three without a NAME)")
     ap.add_argument("--packet", nargs="*", metavar="NAME", choices=list(PACKET_CASES),
                     help="the packet flume's runs (all six without a NAME)")
     args = ap.parse_args()
@@ -633,6 +738,8 @@ def main():
         run_packet(args.packet)
     if args.trains:
         run_trains()
+    if args.drift is not None:
+        run_drift(args.drift)
     report()
 
 

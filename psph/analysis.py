@@ -628,6 +628,26 @@ def _window_fits(t, eta, x, period, depth, span, window_periods, g):
     return np.array(tc), np.array(ci, dtype=np.complex128), np.array(cr, dtype=np.complex128)
 
 
+def incident_drift(t, eta, x, period, depth, span, reference, window_periods=4, g=9.81):
+    """How the incident first harmonic at a group of wave gauges changes over a run.
+
+    The incident amplitude |c_i| (:func:`incident_reflected`) in windows of
+    ``window_periods`` periods stepped by one period over ``span`` (t0, t1), over its value
+    in the ``reference`` window (t0, t1): in a flume whose far end absorbs, a wave that the
+    paddle makes the same all along and that travels through a medium that does not change
+    reads 1 in every window, up to the fits' scatter.  Returns a dict ``times`` (window
+    centres), ``ratio`` (|c_i| / reference), ``a_reference`` (m) and ``K_r`` (|c_r| / |c_i|
+    per window: what comes back from the far end, at the gauges).
+    """
+    t = np.asarray(t)
+    eta = np.asarray(eta)
+    sel = (t >= reference[0]) & (t <= reference[1])
+    a_ref = incident_reflected(t[sel], eta[:, sel], x, period, depth, g)["a_i"]
+    tc, ci, cr = _window_fits(t, eta, x, period, depth, span, window_periods, g)
+    return {"times": tc, "ratio": np.abs(ci) / a_ref, "a_reference": float(a_ref),
+            "K_r": np.abs(cr) / np.abs(ci)}
+
+
 def paddle_reflection(t, eta, x, period, depth, before, after, window_periods=2, g=9.81):
     """Reflection coefficient of a wavemaker at its design frequency, from wave gauges at
     ``x`` (m from the paddle's mean face) in front of it.

@@ -374,6 +374,28 @@ def reflection_budget(t, cols, period, depth, length=4.0, near_window=(4.0, 8.8)
 #: passes are weighed
 PACKET_GAUGES = {"near": 1.5, "mid": 3.0, "far": 3.5}
 
+# wave gauges of the progressive flume: three near the paddle, three 0.8 m further on
+PROGRESSIVE_GAUGES = {"a": (0.5, 0.62, 0.8), "b": (1.3, 1.42, 1.6)}
+
+
+def progressive_flume(name, d_over_dx=20, t_end=32.0, overrides=None, initial=None):
+    """The small breakwater's paddle and wave in a flume whose far end absorbs: the wall
+    moved to 5 m behind a damping zone over 3-5 m (sigma = 10 1/s), so that for the
+    40 periods of the absorption check (docs/validation/wavemaker.md) the gauges see the
+    generated wave alone, and whatever changes it over time is the paddle's or the water's.
+    Wave gauges ``a1-3``, ``b1-3`` at :data:`PROGRESSIVE_GAUGES` and ``wg_paddle`` (0.3 m);
+    ``overrides`` and ``initial`` ({key: value}) change ``[numerics]`` and ``[initial]``.
+    Returns the raw scene."""
+    raw = reflection_flume("progressive_" + name, d_over_dx, length=5.0, t_end=t_end,
+                           overrides=overrides)
+    raw["damping"] = {"x": [3.0, 5.0], "sigma": 10.0}
+    raw["gauge"] = [{"type": "wave", "name": "wg_paddle", "x": 0.3}]
+    for group, xs in PROGRESSIVE_GAUGES.items():
+        raw["gauge"] += [{"type": "wave", "name": f"{group}{i + 1}", "x": x}
+                         for i, x in enumerate(xs)]
+    raw["initial"].update(initial or {})
+    return raw
+
 
 def packet_flume(name, d_over_dx=20, periods=7, absorption_gain=None, length=6.0,
                  t_end=34.5, overrides=None):

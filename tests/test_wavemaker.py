@@ -619,3 +619,67 @@ def test_packet_flume_is_a_valid_scene_whose_passes_do_not_overlap():
     length = wm["duration"] + T
     assert all(b - a > length + 2 * T for a, b in zip(passes, passes[1:]))
     assert passes[2] + length + T < sc["time"]["t_end"]
+
+
+def test_incident_drift_follows_a_weakening_wave_and_paddle_reflection_reads_it_as_negative_re_r():
+    """Synthetic gauges: an incident wave steady until 9.6 s and then weakening linearly to
+    0.85 of itself at 32 s, with a reflected wave of 0.3 of it at another phase.  The
+    windowed three-gauge fits follow the envelope (each window within 0.5 % of the
+    envelope's mean over it, the steady windows to 1e-9) and the reflected part stays
+    apart (K_r 0.3).  The same weakening in a flume whose paddle re-reflects nothing
+    (R = 0) makes paddle_reflection, which takes the generated wave as steady, find
+    R = -(the weakening) / (the wall's reflection at the gauges): K_p about 0.1 for a paddle
+    that absorbs all, its phase opposite the wall's (a negative Re R when the wall's
+    reflection comes back nearly in phase): the bias the wavemaker page names."""
+    from psph import analysis
+    from psph.waves import group_velocity, wavenumber
+    T, d = 0.8, 0.54
+    k, w = wavenumber(T, d), 2 * np.pi / T
+    x = np.array([0.5, 0.62, 0.8])
+    t = np.arange(0.0, 32.0, 0.01)
+
+    def envelope(t):
+        return 1.0 - 0.15 * np.clip((t - 9.6) / (32.0 - 9.6), 0.0, None)
+
+    ci = 0.01 * envelope(t)
+    cr = 0.3 * ci * np.exp(1.1j)
+    eta = np.array([np.real((ci * np.exp(1j * k * xp) + cr * np.exp(-1j * k * xp))
+                            * np.exp(-1j * w * t)) for xp in x])
+    fit = analysis.incident_drift(t, eta, x, T, d, (4.8, 32.0), (4.8, 9.6), window_periods=4)
+    assert fit["a_reference"] == pytest.approx(0.01, rel=1e-9)
+    for tc, ratio in zip(fit["times"], fit["ratio"]):
+        sel = (t >= tc - 1.6) & (t < tc + 1.6)
+        assert ratio == pytest.approx(envelope(t[sel]).mean(), abs=5e-3)
+    assert fit["ratio"][0] == pytest.approx(1.0, abs=1e-9)
+    assert np.allclose(fit["K_r"], 0.3, atol=2e-3)
+    # a wall's reflection coming back at 9.6 s, a paddle that returns none of it
+    lag = 2 * x.mean() / group_velocity(T, d)
+    for phase in (0.4, 2.0):
+        cr = 0.8 * ci * np.exp(1j * phase) * (t > 9.6)
+        eta = np.array([np.real((ci * np.exp(1j * k * xp) + cr * np.exp(-1j * k * xp))
+                                * np.exp(-1j * w * t)) for xp in x])
+        res = analysis.paddle_reflection(t, eta, x, T, d, before=(2.5, 5.0),
+                                         after=(9.6 + lag, 32.0))
+        R = complex(*res["R"])
+        # measured: K_p 0.118 at both phases, R = -0.108 + 0.046i at 0.4
+        assert 0.08 < res["K_p"] < 0.15
+        assert abs(np.angle(R * np.exp(1j * phase) / -1.0)) < 0.3
+
+
+def test_progressive_flume_is_a_valid_scene_whose_gauges_see_the_wave_before_the_damping():
+    """psph.cases.progressive_flume resolves and passes the scene check; its damping zone
+    lies between the gauges and the far wall, with more than a support radius between the
+    last gauge and the zone's start; the overrides reach [numerics] and [initial]."""
+    from psph import cases
+    from psph.sanity import check_scene
+    sc = S.resolve(cases.progressive_flume("t", 30, overrides={"kernel": "wendland",
+                                                                "h_over_dx": 2.0},
+                                           initial={"packing": "all", "settle": 1.0}))
+    check_scene(sc)
+    x0, x1 = sc["damping"]["x"]
+    wall = next(s for s in sc["solid"] if s["name"] == "breakwater")
+    xs = [g["x"] for g in sc["gauge"] if g["type"] == "wave"]
+    assert x1 == pytest.approx(wall["x"][0]) and max(xs) + 4 * sc["numerics"]["dx"] < x0
+    assert sc["numerics"]["dx"] == pytest.approx(0.54 / 30)
+    assert sc["numerics"]["kernel"] == "wendland" and sc["initial"]["settle"] == 1.0
+    assert {g["name"] for g in sc["gauge"]} == {"wg_paddle", "a1", "a2", "a3", "b1", "b2", "b3"}
