@@ -43,16 +43,20 @@ SEPARATING = ["wavemaker.absorption=separation", "wavemaker.absorption_gauge=wg_
 # 1 + Re R of the separating absorber's re-reflection R = -0.258 - 0.024i (a d/20 run of the
 # same scene): what the paddle, held still, itself reflects if the correction's wave is
 # exact; the report prints the separating case's 1 + Re R beside it
-SHARE = {20: 0.74, 30: None}
-# the absorption runs: d/20 (dx = 2 m / 74) and the scene's own d/30 (2 m / 111)
+SHARE = {20: 0.74, 30: 0.87}
+# the absorption runs: d/20 (dx = 2 m / 74) and the scene's own d/30 (2 m / 111).  At d/30
+# the absorbing paddle's foot needs the wall contact of the other piston flumes (0.3): without
+# it the separating absorber at gain 0.9 blew up there at t = 21.5 s (wavemaker.md)
 ABSORPTION_DX = {20: 2.0 / 74, 30: 2.0 / 111}
+ABSORPTION_SETS = {20: [], 30: ["numerics.wall_contact=0.3"]}
 CASES = {}
 for _n in ABSORPTION_DX:
     _tag = "" if _n == 20 else f"_d{_n}"
-    CASES["reflecting" + _tag] = (_n, [])
-    CASES["separating" + _tag] = (_n, SEPARATING)
+    CASES["reflecting" + _tag] = (_n, ABSORPTION_SETS[_n])
+    CASES["separating" + _tag] = (_n, ABSORPTION_SETS[_n] + SEPARATING)
     if SHARE[_n] is not None:
-        CASES["scaled" + _tag] = (_n, SEPARATING + [f"wavemaker.absorption_gain={SHARE[_n]}"])
+        CASES["scaled" + _tag] = (_n, ABSORPTION_SETS[_n] + SEPARATING
+                                  + [f"wavemaker.absorption_gain={SHARE[_n]}"])
 IRREGULAR = RUNS / "irregular"
 ANALYSIS_START = 20.0  # s: the ramp (2 Tp) and the front's travel to the gauges
 GAIN_BANDS = [(0.4, 0.6), (0.6, 0.75), (0.75, 0.9), (0.9, 1.1), (1.1, 1.4), (1.4, 1.8)]
@@ -90,12 +94,17 @@ LONE_WINDOW = (15.0, 30.0)  # s: after the front (c_g = 0.66 m/s) has passed 4.5
 
 
 def _kept(run_dir, resolved):
-    """True when ``run_dir`` holds a completed run of the resolved scene ``resolved``."""
+    """True when ``run_dir`` holds a finished run of the resolved scene ``resolved``: one
+    that completed, or that the model stopped (a failure of the physics is a result, the same
+    on a rerun; the reports analyse such a run up to where it stopped; a failed write is
+    not)."""
     done = Path(run_dir) / "summary.json"
     if not done.exists():
         return False
     summ = json.loads(done.read_text())
-    return summ["status"] == "completed" and summ["resolved_scene"] == resolved
+    stopped = (summ["status"].startswith("failed") and summ.get("failure")
+               and summ["failure"].get("cause") != "output")
+    return (summ["status"] == "completed" or bool(stopped)) and summ["resolved_scene"] == resolved
 
 
 def _run_unless_kept(scene, out, overrides=(), label=None):
@@ -103,7 +112,7 @@ def _run_unless_kept(scene, out, overrides=(), label=None):
     ``out`` already holds a completed run of the same resolved scene."""
     from psph.runner import run_scene
     if _kept(out, scenes.load(str(scene), list(overrides))[1]):
-        print(f"{label or Path(out).name}: completed, kept")
+        print(f"{label or Path(out).name}: finished, kept")
         return
     run_scene(str(scene), out=str(out), overrides=list(overrides))
 
@@ -174,10 +183,13 @@ def run_drift(names):
         _run_unless_kept(drift_scene(name), DRIFT / name)
 
 
-def drift_report(previous=None):
-    """The progressive flume's table: the incident wave at both gauge groups over the run."""
+def drift_report(plt, previous=None):
+    """The progressive flume's table and figure: the incident wave at both gauge groups over
+    the run (the figure only when the runs are here)."""
     from psph import cases
     results = dict(previous or {})
+    fig, ax = plt.subplots(1, 2, figsize=(11, 3.6), sharey=True)
+    drawn = False
     for name in DRIFT_CASES:
         run_dir = DRIFT / name
         if not (run_dir / "summary.json").exists():
@@ -197,7 +209,23 @@ def drift_report(previous=None):
                         "last": float(np.mean(fit["ratio"][-4:])),
                         "max_drift": float(np.max(np.abs(fit["ratio"][late] - 1.0))),
                         "K_r": float(np.mean(fit["K_r"]))}
+            ax[0 if group == "a" else 1].plot(fit["times"], fit["ratio"], "o-", ms=2.5,
+                                              label=DRIFT_CASES[name][0])
+            drawn = True
         results[name] = r
+    if drawn:
+        for a, group in zip(ax, cases.PROGRESSIVE_GAUGES):
+            a.axhspan(0.95, 1.05, color="0.9")
+            a.set_title(f"group {group}: x = "
+                        + ", ".join(f"{x:g}" for x in cases.PROGRESSIVE_GAUGES[group]) + " m",
+                        fontsize=9)
+            a.set_xlabel("t (s)")
+            a.grid(alpha=0.3)
+        ax[0].set_ylabel("incident first harmonic / t = 4.8-9.6 s")
+        ax[0].legend(fontsize=7)
+        fig.tight_layout()
+        fig.savefig(DOCS / "wavemaker_drift.png", dpi=110)
+    plt.close(fig)
     lines = ["## The flume's own wave over 40 periods", "",
              "`psph.cases.progressive_flume`: the same paddle, wave and numerics with the wall "
              "moved to 5 m behind a damping zone over 3-5 m, so that the gauges see the "
@@ -206,7 +234,7 @@ def drift_report(previous=None):
              f"{DRIFT_WINDOW}-period windows stepped by one period) at group a (0.5, 0.62, "
              "0.8 m) and group b (1.3, 1.42, 1.6 m), over its value in "
              f"t = {DRIFT_REFERENCE[0]:g}-{DRIFT_REFERENCE[1]:g} s (the absorption table's "
-             "clean window); 'last 4' is the mean of the last four windows (t = 25-32 s), "
+             "clean window); 'last 4' is the mean of the last four windows (t = 26.4-32 s), "
              "'largest drift' the largest |ratio - 1| after 9.6 s; K_r what the far end "
              "sends back, at the group.", "",
              "| case | d/dx | a, reference (mm) | a: last 4 | a: largest drift | "
@@ -221,7 +249,7 @@ def drift_report(previous=None):
                      f"{100 * a['max_drift']:.1f} % | {1e3 * b['a_reference']:.2f} | "
                      f"{b['last']:.3f} | {100 * b['max_drift']:.1f} % | {b['K_r']:.3f} | "
                      f"{r['run']} | {r['wall_s']:.0f} |")
-    return lines + [""], results
+    return lines + ["", "![drift](wavemaker_drift.png)", ""], results
 
 
 PACKET = RUNS / "packet"
@@ -482,6 +510,10 @@ def regular_report(plt, previous=None):
         _, a_clean, _ = analysis.harmonics(t[clean], dp[clean], T, n=3)
         late = centres > 9.5
         drift = float(np.max(np.abs(amps[late] / a_clean[0] - 1.0)))
+        # windows as long as the clean one (six periods) after it
+        after = t >= 9.5
+        _, amps6 = analysis.harmonic_drift(t[after], dp[after], T, window_periods=6)
+        ratios6 = (amps6 / a_clean[0]).tolist()
         x = np.array([GAUGES[n] for n in ("wg_a", "wg_b", "wg_c")])
         eta = np.array([cols[f"{n}:eta"] for n in ("wg_a", "wg_b", "wg_c")])
         # a run that failed is analysed up to where it stopped
@@ -494,6 +526,7 @@ def regular_report(plt, previous=None):
                                  f"{summ['failure']['cause']} at t = {summ['failure']['t']:.1f} s"
                                  if summ.get("failure") else summ["status"]),
                          "a_clean": float(a_clean[0]), "max_drift": drift,
+                         "windows6": ratios6,
                          "drift_windows": list(zip(centres.tolist(), (amps / a_clean[0]).tolist())),
                          **refl}
         ax[0].plot(centres / T, amps / a_clean[0], "o-", ms=3, label=name)
@@ -527,7 +560,9 @@ def regular_lines(results, T, d, H):
              "the irregular sea).", "",
              "## Active absorption", "",
              f"`vertical_breakwater_small` (H = {H:g} m, T = {T:g} s, d = {d:g} m) at d/20 and "
-             f"at the scene's own d/30 for {PERIODS} periods: a rigid paddle (`reflecting`), "
+             "at the scene's own d/30 (there with the piston flumes' wall contact, "
+             "`numerics.wall_contact = 0.3`, which the scene does not set) for "
+             f"{PERIODS} periods: a rigid paddle (`reflecting`), "
              "the two-gauge absorber (`wavemaker.absorption = \"separation\"`, gauges at 0.3 "
              "and 0.5 m; docs/model.md, Solid walls) cancelling all of each reflected wave "
              "(`separating`), and the same cancelling a share of it (`scaled`, "
@@ -536,14 +571,16 @@ def regular_lines(results, T, d, H):
              "The clean window is the last six periods before the wall's reflection comes back "
              "from the paddle (t = 9.5 s).", "",
              "| paddle | d/dx | wall dp first harmonic, clean window (Pa) | largest drift after "
-             "9.5 s (2-period windows) | K_p at the design frequency | fit residual | "
+             "9.5 s (2-period windows) | 6-period windows after 9.5 s / clean | "
+             "K_p at the design frequency | fit residual | "
              "generated a (m) | wall K_r after | escaped | run | wall s |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for name, r in ((n, results[n]) for n in CASES if n in results):
         label = name.split("_d")[0]
         lines.append(f"| {label} | {r.get('d_over_dx', 20)} | {r['a_clean']:.1f} | "
                      f"{100 * r['max_drift']:.1f} % | "
-                     f"{r['K_p']:.3f} | {r['fit_residual']:.3f} | {r['a_generated']:.4f} | "
+                     + (", ".join(f"{v:.2f}" for v in r["windows6"]) if "windows6" in r else "-")
+                     + f" | {r['K_p']:.3f} | {r['fit_residual']:.3f} | {r['a_generated']:.4f} | "
                      f"{r['K_wall_after']:.3f} | {r['escaped']} | {r['run']} | "
                      f"{r['wall_s']:.0f} |")
     lines += ["", "K_p from three gauges at x = 0.5, 0.62, 0.8 m "
@@ -553,7 +590,9 @@ def regular_lines(results, T, d, H):
               "c_i = c_g + R c_r(t - 2 x/c_g) (the reflected wave one round trip to the "
               "paddle earlier); K_p = |R|, the fit residual is its rms misfit over |c_g|. "
               "The fit takes the generated wave as steady: a flume whose own wave weakens over "
-              "the run (the progressive flume below) reads that as a negative Re R.",
+              "the run (the progressive flume below) reads that weakening as part of R, of the "
+              "size of the weakening over the wall's reflection seen at the gauges "
+              "(tests/test_wavemaker.py).",
               "", "![absorption](wavemaker_absorption.png)", ""]
     return lines
 
@@ -705,7 +744,7 @@ def report():
     lone_lines, lone = lone_report(previous.get("lone"))
     train_lines, trains = trains_report(previous.get("trains"))
     packet_lines, packet = packet_report(previous.get("packet"))
-    drift_lines, drift = drift_report(previous.get("drift"))
+    drift_lines, drift = drift_report(plt, previous.get("drift"))
     (DOCS / "wavemaker.json").write_text(json.dumps({"absorption": reg, "irregular": irr,
                                                      "lone": lone, "packet": packet,
                                                      "trains": trains, "drift": drift},
