@@ -621,7 +621,7 @@ def test_packet_flume_is_a_valid_scene_whose_passes_do_not_overlap():
     assert passes[2] + length + T < sc["time"]["t_end"]
 
 
-def test_incident_drift_follows_a_weakening_wave_and_paddle_reflection_reads_it_as_negative_re_r():
+def test_incident_drift_follows_a_weakening_wave_that_the_re_reflection_fit_reads_as_r():
     """Synthetic gauges: an incident wave steady until 9.6 s and then weakening linearly to
     0.85 of itself at 32 s, with a reflected wave of 0.3 of it at another phase.  The
     windowed three-gauge fits follow the envelope (each window within 0.5 % of the
