@@ -3,8 +3,8 @@
     .venv/bin/python launch/validate_perforated.py --run [CELL ...]   # missing runs, 2 ranks each
     .venv/bin/python launch/validate_perforated.py                    # analysis, figures, page
 
-Runs go to runs/validation/perforated/<cell>; a cell whose summary.json says "completed" is
-not run again.  The cells: both caissons with HY, AN and MO at delta = 0.1; the same flume
+Runs go to runs/validation/perforated/<cell>; a cell that completed or that the model stopped
+(``psph.sweep.run_state``) is not run again.  The cells: both caissons with HY, AN and MO at delta = 0.1; the same flume
 with a solid vertical wall at the caisson's seaward face; HY at three resolutions; caisson 1
 with a 0.04 m front wall (the least certain choice); two realisations of each HY cell at the
 scenes' dx (``psph.sweep.realisation_settings``).  About 100 minutes in all on the 2-core VM
@@ -25,7 +25,7 @@ sys.path.insert(0, str(ROOT))
 from psph import scene as scenes  # noqa: E402
 from psph.io.output import write_generated_page  # noqa: E402
 from psph.perforated import vertical_wall_equivalent  # noqa: E402
-from psph.sweep import ensemble, realisation_settings  # noqa: E402
+from psph.sweep import ensemble, realisation_settings, run_state  # noqa: E402
 
 RUNS = ROOT / "runs" / "validation" / "perforated"
 DOCS = ROOT / "docs" / "validation"
@@ -70,10 +70,8 @@ def scene_file(name):
 
 
 def done(cell):
-    try:
-        return json.loads((RUNS / cell / "summary.json").read_text())["status"] == "completed"
-    except (OSError, ValueError, KeyError):
-        return False
+    """A cell that completed or that the model stopped (psph.sweep.run_state) is not rerun."""
+    return run_state(RUNS / cell) == "done"
 
 
 def run_cell(cell):

@@ -94,17 +94,14 @@ LONE_WINDOW = (15.0, 30.0)  # s: after the front (c_g = 0.66 m/s) has passed 4.5
 
 
 def _kept(run_dir, resolved):
-    """True when ``run_dir`` holds a finished run of the resolved scene ``resolved``: one
-    that completed, or that the model stopped (a failure of the physics is a result, the same
-    on a rerun; the reports analyse such a run up to where it stopped; a failed write is
-    not)."""
-    done = Path(run_dir) / "summary.json"
-    if not done.exists():
+    """True when ``run_dir`` holds a finished run (:func:`psph.sweep.run_state`: completed,
+    or stopped by the model; the reports analyse such a run up to where it stopped) of the
+    resolved scene ``resolved``."""
+    from psph.sweep import run_state
+    if run_state(run_dir) != "done":
         return False
-    summ = json.loads(done.read_text())
-    stopped = (summ["status"].startswith("failed") and summ.get("failure")
-               and summ["failure"].get("cause") != "output")
-    return (summ["status"] == "completed" or bool(stopped)) and summ["resolved_scene"] == resolved
+    summ = json.loads((Path(run_dir) / "summary.json").read_text())
+    return summ["resolved_scene"] == resolved
 
 
 def _run_unless_kept(scene, out, overrides=(), label=None):

@@ -4,8 +4,9 @@ A sweep is the cross product of ``--vary KEY=V1,V2,...`` lists over a base scene
 ``--set`` overrides).  Each cell is a normal run directory ``cell_NNN/`` under the sweep's
 folder, holding ``cell.json`` (its values) beside the run's files; ``sweep.json`` records the
 sweep's definition and ``sweep.csv`` one row a cell (values, status, cost, metrics).  A
-sweep resumes: a cell whose summary says completed or failed is a result and is not rerun,
-a cell with a checkpoint continues from it, any other cell starts again.  Metric formulas:
+sweep resumes: a cell whose summary says completed, or failed in the model (not in its
+output), is a result and is not rerun, a cell with a checkpoint continues from it, any other
+cell starts again (:func:`run_state`).  Metric formulas:
 docs/sweeps.md.
 """
 import csv
@@ -383,19 +384,24 @@ def default_metrics(scene, reference):
 
 
 # ---------------------------------------------------------------------------- running
-def _cell_state(cell_dir):
-    """'done' (completed or failed: a result), 'resume' (a checkpoint to continue from) or
-    'fresh'."""
-    summ_path = cell_dir / "summary.json"
-    status = ""
+def run_state(run_dir):
+    """What a run directory holds: 'done' (a run that completed, or that the model stopped:
+    a failure of the physics is a result and the same on a rerun), 'resume' (a checkpoint
+    to continue from: a run interrupted, or one whose output failed) or 'fresh'.  The
+    sweeps' and the validation scripts' rule for what to rerun."""
+    run_dir = Path(run_dir)
+    summ_path = run_dir / "summary.json"
+    summ = {}
     if summ_path.exists():
         try:
-            status = json.loads(summ_path.read_text()).get("status", "")
+            summ = json.loads(summ_path.read_text())
         except (OSError, ValueError):
-            status = ""
-    if status == "completed" or status.startswith("failed"):
+            summ = {}
+    status = summ.get("status", "")
+    output_failed = (summ.get("failure") or {}).get("cause") == "output"
+    if status == "completed" or (status.startswith("failed") and not output_failed):
         return "done"
-    if (cell_dir / "checkpoint.h5").exists():
+    if (run_dir / "checkpoint.h5").exists():
         return "resume"
     return "fresh"
 
@@ -492,7 +498,7 @@ def run_sweep(scene_name, varies, out, sets=(), metrics=None, reference=None, ga
     todo = []
     for i, cell in enumerate(cells):
         cell_dir = out / f"cell_{i:03d}"
-        state = _cell_state(cell_dir)
+        state = run_state(cell_dir)
         if rank == 0:
             cell_dir.mkdir(exist_ok=True)
             write_json_atomic(cell_dir / "cell.json", {"index": i, "values": cell,

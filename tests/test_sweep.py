@@ -320,3 +320,30 @@ def test_an_ensemble_summarises_each_metric_over_its_runs():
     assert e["wall_returns"]["max"] == 3 and e["wall_returns"]["n"] == 3
     assert e["absent"]["n"] == 0 and math.isnan(e["absent"]["mean"])
 
+
+
+def test_run_state_keeps_what_the_model_decided_and_reruns_what_the_disk_did(tmp_path):
+    """A run that completed or that the model stopped is a result ('done'); one whose output
+    failed, or that was interrupted, continues from its checkpoint when it has one, else
+    starts again; an unreadable summary counts as none."""
+    def make(name, summary=None, checkpoint=False, text=None):
+        d = tmp_path / name
+        d.mkdir()
+        if summary is not None:
+            (d / "summary.json").write_text(json.dumps(summary))
+        if text is not None:
+            (d / "summary.json").write_text(text)
+        if checkpoint:
+            (d / "checkpoint.h5").write_bytes(b"")
+        return d
+
+    physics = {"status": "failed: non-positive density", "failure": {"cause": "density"}}
+    disk = {"status": "failed: disk full", "failure": {"cause": "output"}}
+    assert sweep.run_state(make("a", {"status": "completed"})) == "done"
+    assert sweep.run_state(make("b", physics, checkpoint=True)) == "done"
+    assert sweep.run_state(make("c", disk, checkpoint=True)) == "resume"
+    assert sweep.run_state(make("d", disk)) == "fresh"
+    assert sweep.run_state(make("e", {"status": "interrupted: SIGTERM"}, checkpoint=True)) == "resume"
+    assert sweep.run_state(make("f", {"status": "running"})) == "fresh"
+    assert sweep.run_state(make("g", text="{not json")) == "fresh"
+    assert sweep.run_state(tmp_path / "missing") == "fresh"
