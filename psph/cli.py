@@ -32,12 +32,15 @@ def cmd_check(args):
     from .sanity import scene_warnings
     from .simulation import Simulation
     path, scene = scenes.load(args.scene, args.set or [])
-    sim = Simulation(scene)
+    sim = Simulation(scene, settle_start=False)
     threads, _ = threads_per_rank(scene, sim.reducer.size)
     if sim.reducer.rank == 0:
         print(f"scene {path}: valid")
         for k, v in _describe(sim, scene, sim.reducer.size, threads).items():
             print(f"  {k:18s} {v}")
+        if scene["initial"]["settle"] > 0:
+            print(f"  {'settling':18s} {scene['initial']['settle']:g} s of still water "
+                  "before t = 0 (a run does it; the check does not)")
         from .structures import caisson_layout, describe
         for c in scene["structure"]:
             print("  structure          " + describe(c, caisson_layout(

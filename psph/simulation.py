@@ -240,10 +240,12 @@ class Simulation:
     m = _field("m")
     beta = _field("beta")
 
-    def __init__(self, scene, comm=None, restart=None):
+    def __init__(self, scene, comm=None, restart=None, settle_start=True):
         """Build the rank's slab from the scene, or from ``restart = (state, arrays)`` read
         by :func:`psph.io.hdf5.read_checkpoint` (same ranks: the same rows in the same
-        order, so the continuation is bitwise that of an uninterrupted run)."""
+        order, so the continuation is bitwise that of an uninterrupted run).
+        ``settle_start`` False leaves out ``initial.settle``'s settling (``psph check``
+        describes the run without running any of it)."""
         self.scene = scene
         self.comm = comm if comm is not None else world()
         check_scene(scene, self.comm.Get_size())  # before anything is allocated
@@ -357,7 +359,7 @@ class Simulation:
         self.last_sample = self.gauges.empty_sample()
         self.next_gauge = None  # time of the next gauge sample, kept by run_loop
         self.settle_steps, self.settle_s = 0, 0.0
-        if restart is None and scene["initial"]["settle"] > 0:
+        if restart is None and settle_start and scene["initial"]["settle"] > 0:
             t_wall = time.perf_counter()
             self.settle_steps = settle(self, scene["initial"]["settle"])
             self.settle_s = time.perf_counter() - t_wall

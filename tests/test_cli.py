@@ -60,6 +60,20 @@ def test_check_reports_what_would_run():
     assert "c0" in r.stdout
 
 
+def test_check_describes_a_settled_start_without_settling():
+    """A scene that settles still water before t = 0 (``initial.settle``): the check names the
+    settling and leaves it to the run; the Simulation the check builds has taken no settling
+    step, the one a run builds has."""
+    from psph import scene as S
+    from psph.simulation import Simulation
+    r = psph("check", "hydrostatic", "--set", "initial.settle=0.05", "--set", "numerics.dx=0.05")
+    assert r.returncode == 0, r.stderr
+    assert "settling" in r.stdout and "0.05 s of still water" in r.stdout
+    _, scene = S.load("hydrostatic", ["initial.settle=0.05", "numerics.dx=0.05"])
+    assert Simulation(scene, settle_start=False).settle_steps == 0
+    assert Simulation(scene).settle_steps > 0
+
+
 def test_unknown_scene_name():
     r = psph("run", "no_such_scene")
     assert r.returncode == 1 and "no_such_scene" in r.stderr
