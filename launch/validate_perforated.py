@@ -4,11 +4,11 @@
     .venv/bin/python launch/validate_perforated.py                    # analysis, figures, page
 
 Runs go to runs/validation/perforated/<cell>; a cell that completed or that the model stopped
-(``psph.sweep.run_state``) is not run again.  The cells: both caissons with HY, AN and MO at delta = 0.1; the same flume
-with a solid vertical wall at the caisson's seaward face; HY at three resolutions; caisson 1
-with a 0.04 m front wall (the least certain choice); two realisations of each HY cell at the
-scenes' dx (``psph.sweep.realisation_settings``).  About 100 minutes in all on the 2-core VM
-with nothing else running.
+(``psph.sweep.run_state``) is not run again.  The cells: both caissons with HY, AN and MO at
+delta = 0.1; the same flume with a solid vertical wall at the caisson's seaward face; HY at
+three resolutions; caisson 1 with a 0.04 m front wall (the least certain choice); two
+realisations of each HY cell at the scenes' dx (``psph.sweep.realisation_settings``).  About
+100 minutes in all on the 2-core VM with nothing else running.
 """
 import argparse
 import json

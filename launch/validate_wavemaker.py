@@ -49,13 +49,14 @@ SHARE = {20: 0.74, 30: 0.87}
 # it the separating absorber at gain 0.9 blew up there at t = 21.5 s (wavemaker.md)
 ABSORPTION_DX = {20: 2.0 / 74, 30: 2.0 / 111}
 ABSORPTION_SETS = {20: [], 30: ["numerics.wall_contact=0.3"]}
+# run name: (paddle, d/dx, --set overrides)
 CASES = {}
 for _n in ABSORPTION_DX:
     _tag = "" if _n == 20 else f"_d{_n}"
-    CASES["reflecting" + _tag] = (_n, ABSORPTION_SETS[_n])
-    CASES["separating" + _tag] = (_n, ABSORPTION_SETS[_n] + SEPARATING)
+    CASES["reflecting" + _tag] = ("reflecting", _n, ABSORPTION_SETS[_n])
+    CASES["separating" + _tag] = ("separating", _n, ABSORPTION_SETS[_n] + SEPARATING)
     if SHARE[_n] is not None:
-        CASES["scaled" + _tag] = (_n, ABSORPTION_SETS[_n] + SEPARATING
+        CASES["scaled" + _tag] = ("scaled", _n, ABSORPTION_SETS[_n] + SEPARATING
                                   + [f"wavemaker.absorption_gain={SHARE[_n]}"])
 IRREGULAR = RUNS / "irregular"
 ANALYSIS_START = 20.0  # s: the ramp (2 Tp) and the front's travel to the gauges
@@ -139,7 +140,7 @@ def scene_file(d_over_dx=20):
 
 def run():
     paths = {}
-    for name, (n, sets) in CASES.items():
+    for name, (_, n, sets) in CASES.items():
         if n not in paths:
             paths[n] = scene_file(n)
         _run_unless_kept(paths[n], RUNS / name, sets)
@@ -167,7 +168,8 @@ def drift_scene(name):
     """The progressive flume of DRIFT_CASES[name] (psph.cases.progressive_flume), as a TOML."""
     from psph import cases
     _, n, over, start = DRIFT_CASES[name]
-    raw = cases.progressive_flume(name, n, t_end=PERIODS * 0.8, overrides=over, initial=start)
+    raw = cases.progressive_flume(name, n, overrides=over, initial=start)
+    raw["time"]["t_end"] = PERIODS * raw["wavemaker"]["period"]
     DRIFT.mkdir(parents=True, exist_ok=True)
     path = DRIFT / f"{name}.toml"
     path.write_text(f"# progressive flume {name} (launch/validate_wavemaker.py --drift)\n"
@@ -184,21 +186,22 @@ def drift_report(plt, previous=None):
     """The progressive flume's table and figure: the incident wave at both gauge groups over
     the run (the figure only when the runs are here)."""
     from psph import cases
+    from psph.sweep import run_state
     results = dict(previous or {})
     fig, ax = plt.subplots(1, 2, figsize=(11, 3.6), sharey=True)
     drawn = False
     for name in DRIFT_CASES:
         run_dir = DRIFT / name
-        if not (run_dir / "summary.json").exists():
+        if run_state(run_dir) != "done":
             continue
         summ = json.loads((run_dir / "summary.json").read_text())
-        if summ["status"] == "running":
-            continue
+        sc = summ["resolved_scene"]
+        T, d = sc["wavemaker"]["period"], sc["water"]["depth"]
         t, cols = analysis.read_gauges(run_dir / "gauges.csv")
         r = {"run": summ["status"], "wall_s": summ["wall_s"]}
         for group, xs in cases.PROGRESSIVE_GAUGES.items():
             eta = np.array([cols[f"{group}{i + 1}:eta"] for i in range(len(xs))])
-            fit = analysis.incident_drift(t, eta, xs, 0.8, 0.54, (DRIFT_REFERENCE[0], t[-1]),
+            fit = analysis.incident_drift(t, eta, xs, T, d, (DRIFT_REFERENCE[0], t[-1]),
                                           DRIFT_REFERENCE, window_periods=DRIFT_WINDOW)
             late = fit["times"] > DRIFT_REFERENCE[1]
             r[group] = {"a_reference": fit["a_reference"],
@@ -228,8 +231,10 @@ def drift_report(plt, previous=None):
              "moved to 5 m behind a damping zone over 3-5 m, so that the gauges see the "
              "generated wave alone for the whole run; a rigid paddle. The incident amplitude "
              "(`psph.analysis.incident_drift`, three-gauge fits in "
-             f"{DRIFT_WINDOW}-period windows stepped by one period) at group a (0.5, 0.62, "
-             "0.8 m) and group b (1.3, 1.42, 1.6 m), over its value in "
+             f"{DRIFT_WINDOW}-period windows stepped by one period) at "
+             + " and ".join(f"group {g} ({', '.join(f'{x:g}' for x in xs)} m)"
+                            for g, xs in cases.PROGRESSIVE_GAUGES.items())
+             + ", over its value in "
              f"t = {DRIFT_REFERENCE[0]:g}-{DRIFT_REFERENCE[1]:g} s (the absorption table's "
              "clean window); 'last 4' is the mean of the last four windows (t = 26.4-32 s), "
              "'largest drift' the largest |ratio - 1| after 9.6 s; K_r what the far end "
@@ -516,7 +521,7 @@ def regular_report(plt, previous=None):
         # a run that failed is analysed up to where it stopped
         refl = analysis.paddle_reflection(t, eta, x, T, d, before=(2.5, 5.0),
                                           after=(9.5, min(PERIODS * T, float(t[-1]))))
-        results[name] = {"d_over_dx": CASES[name][0], "status": summ["status"],
+        results[name] = {"d_over_dx": CASES[name][1], "status": summ["status"],
                          "wall_s": summ["wall_s"],
                          "escaped": summ.get("escaped", 0),
                          "run": ("completed" if summ["status"] == "completed" else
@@ -527,7 +532,7 @@ def regular_report(plt, previous=None):
                          "drift_windows": list(zip(centres.tolist(), (amps / a_clean[0]).tolist())),
                          **refl}
         ax[0].plot(centres / T, amps / a_clean[0], "o-", ms=3, label=name)
-        if CASES[name][0] == 20:
+        if CASES[name][1] == 20:
             ax[1].plot(t, cols["wg_a:eta"], lw=0.5, label=name)
     ax[0].axhspan(0.95, 1.05, color="0.9")
     ax[0].axvline(9.5 / T, color="0.5", ls=":")
@@ -547,7 +552,8 @@ def regular_report(plt, previous=None):
 def regular_lines(results, T, d, H):
     """The absorption section's markdown lines from its results."""
     def share_text(n):
-        sep = results.get("separating" + ("" if n == 20 else f"_d{n}"))
+        sep = next((results[name] for name, (paddle, m, _) in CASES.items()
+                    if paddle == "separating" and m == n and name in results), None)
         return f"{1 + sep['R'][0]:.2f}" if sep else "not run"
     gains = "; ".join(f"d/{n}: {SHARE[n]:g} (its separating run gives {share_text(n)})"
                       for n in ABSORPTION_DX if SHARE[n] is not None)
@@ -573,8 +579,8 @@ def regular_lines(results, T, d, H):
              "generated a (m) | wall K_r after | escaped | run | wall s |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for name, r in ((n, results[n]) for n in CASES if n in results):
-        label = name.split("_d")[0]
-        lines.append(f"| {label} | {r.get('d_over_dx', 20)} | {r['a_clean']:.1f} | "
+        paddle, n, _ = CASES[name]
+        lines.append(f"| {paddle} | {n} | {r['a_clean']:.1f} | "
                      f"{100 * r['max_drift']:.1f} % | "
                      + (", ".join(f"{v:.2f}" for v in r["windows6"]) if "windows6" in r else "-")
                      + f" | {r['K_p']:.3f} | {r['fit_residual']:.3f} | {r['a_generated']:.4f} | "
